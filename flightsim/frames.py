@@ -28,17 +28,18 @@ JIT = dict(cache=True, nogil=True, fastmath=False)
 
 # ----------------------------------------------------------------------------- scalar kernels (njit)
 @njit(**JIT)
+def dcm_from_quat_t(q0, q1, q2, q3):
+    """The DCM of q (maps the reference frame into the body frame) as nine scalars, row by row."""
+    return (q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 + q0 * q3), 2.0 * (q1 * q3 - q0 * q2),
+            2.0 * (q1 * q2 - q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2.0 * (q2 * q3 + q0 * q1),
+            2.0 * (q1 * q3 + q0 * q2), 2.0 * (q2 * q3 - q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3)
+
+
+@njit(**JIT)
 def dcm_from_quat_s(q0, q1, q2, q3, C):
     """Fill C (3x3) with the DCM of q (maps the reference frame into the body frame)."""
-    C[0, 0] = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-    C[0, 1] = 2.0 * (q1 * q2 + q0 * q3)
-    C[0, 2] = 2.0 * (q1 * q3 - q0 * q2)
-    C[1, 0] = 2.0 * (q1 * q2 - q0 * q3)
-    C[1, 1] = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-    C[1, 2] = 2.0 * (q2 * q3 + q0 * q1)
-    C[2, 0] = 2.0 * (q1 * q3 + q0 * q2)
-    C[2, 1] = 2.0 * (q2 * q3 - q0 * q1)
-    C[2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+    (C[0, 0], C[0, 1], C[0, 2], C[1, 0], C[1, 1], C[1, 2], C[2, 0], C[2, 1],
+     C[2, 2]) = dcm_from_quat_t(q0, q1, q2, q3)
 
 
 @njit(**JIT)
@@ -82,40 +83,46 @@ def quat_from_dcm_s(C, q):
 def geodetic_from_ecef_s(x, y, z, a, f):
     """ECEF position [m] -> (sin lat, cos lat, sin lon, cos lon, h) on the ellipsoid (a, f).
 
-    Bowring's closed form followed by one fixed-point refinement; algebraic (one sqrt per term, no trig):
-    sub-millimetre from the ground to orbital altitudes. f = 0 gives the sphere of radius a exactly.
+    Bowring's closed form followed by one fixed-point refinement; algebraic (no trig): sub-millimetre from the ground
+    to orbital altitudes. f = 0 gives the sphere of radius a exactly.
+
+    The hot path of the 6DOF kernel calls this four times per RK4 step and it is a chain of dependent square roots
+    and divisions, so both steps are written as unnormalised direction vectors (one square root and one reciprocal
+    each): with nu^2 = a^2 z^2 + b^2 p^2, Bowring's tan(lat) = z (nu^3 + e'^2 b a^3 z^2) / (p (nu^3 - e^2 a b^3 p^2));
+    the refinement tan(lat) = z / (p (1 - e^2 N / (N + h))) with N = a / w, w = sqrt(1 - e^2 sin^2 lat), i.e.
+    tan(lat) = z (a + h w) / (p (a (1 - e^2) + h w)).
     """
     e2 = f * (2.0 - f)
-    b = a * (1.0 - f)
-    p = math.sqrt(x * x + y * y)
+    p2 = x * x + y * y
+    p = math.sqrt(p2)
     if p > 1e-9:
-        slon = y / p
-        clon = x / p
+        ip = 1.0 / p
+        slon = y * ip
+        clon = x * ip
     else:
         slon = 0.0
         clon = 1.0
     if e2 == 0.0:
-        r = math.sqrt(p * p + z * z)
+        r = math.sqrt(p2 + z * z)
         return z / r, p / r, slon, clon, r - a
+    b = a * (1.0 - f)
     ep2 = e2 / (1.0 - e2)
-    # reduced latitude u: tan u = (a z)/(b p)
-    tu_n = a * z
-    tu_d = b * p
-    nu = math.sqrt(tu_n * tu_n + tu_d * tu_d)
-    su = tu_n / nu
-    cu = tu_d / nu
-    Y = z + ep2 * b * su * su * su
-    X = p - e2 * a * cu * cu * cu
-    nl = math.sqrt(X * X + Y * Y)
-    sl = Y / nl
-    cl = X / nl
-    N = a / math.sqrt(1.0 - e2 * sl * sl)
-    h = p * cl + z * sl - a * math.sqrt(1.0 - e2 * sl * sl)
-    # one refinement: tan lat = z / (p (1 - e2 N / (N + h)))
-    X = p * (1.0 - e2 * N / (N + h))
-    nl = math.sqrt(X * X + z * z)
-    sl = z / nl
-    cl = X / nl
+    z2 = z * z
+    nu2 = a * a * z2 + b * b * p2
+    nu3 = nu2 * math.sqrt(nu2)
+    X = p * (nu3 - e2 * a * b * b * b * p2)
+    Y = z * (nu3 + ep2 * b * a * a * a * z2)
+    rn = 1.0 / math.sqrt(X * X + Y * Y)
+    sl = Y * rn
+    cl = X * rn
+    w = math.sqrt(1.0 - e2 * sl * sl)
+    h = p * cl + z * sl - a * w
+    hw = h * w
+    X = p * (a * (1.0 - e2) + hw)
+    Y = z * (a + hw)
+    rn = 1.0 / math.sqrt(X * X + Y * Y)
+    sl = Y * rn
+    cl = X * rn
     h = p * cl + z * sl - a * math.sqrt(1.0 - e2 * sl * sl)
     return sl, cl, slon, clon, h
 

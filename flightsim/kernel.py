@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit, prange
 
 from .earth import gravity_s
-from .frames import JIT, dcm_from_quat_s, geodetic_from_ecef_s
+from .frames import JIT, dcm_from_quat_t, geodetic_from_ecef_s
 
 # status codes (disc[:, 0])
 RUNNING = 0
@@ -71,10 +71,19 @@ Y_NAMES = ("alt_m", "lat_rad", "lon_rad", "vN_m_s", "vE_m_s", "vD_m_s", "mach", 
 NY = len(Y_NAMES)
 YI = {n: i for i, n in enumerate(Y_NAMES)}
 
-# hot path (derivative and stepper): numpy's error model, i.e. a float division by zero gives inf/nan (caught by
-# the non-finite-state stop) instead of raising; without the raise branches numba's reference-count pruning removes
-# the per-call incref/decref of every array argument. Not fastmath: IEEE semantics, NaN checks intact.
-KJIT = dict(JIT, error_model="numpy")
+# hot path (derivative and stepper): compiled without numba's reference-counting runtime (_nrt=False). With it,
+# every array reaching the inlined derivative (through the vehicle/environment tuples and the per-stage argument
+# copies) cost an atomic incref and decref per RK4 stage, about 25 of each: measured with perf, NRT_incref/decref
+# were 28 % of the single-thread step and, being atomic on arrays shared by all threads, they also stalled the
+# batch on cache-line traffic. Without the runtime the stepper cannot allocate: scratch arrays come from the batch
+# drivers (one block per trajectory, see advance_serial/advance_parallel). numpy's error model: a float division
+# by zero gives inf/nan (caught by the non-finite-state stop) instead of raising. Not fastmath: IEEE semantics.
+KJIT = dict(JIT, error_model="numpy", _nrt=False)
+
+# the geodetic conversion is a chain of dependent square roots: inlined into the derivative, the processor overlaps
+# it with the independent work around it (mass properties, attitude matrix, gravitation)
+_geodetic_inl = njit(inline="always", **KJIT)(geodetic_from_ecef_s.py_func)
+_dcm_bi = njit(inline="always", **KJIT)(dcm_from_quat_t.py_func)     # C_BI as nine scalars
 
 
 # ----------------------------------------------------------------------------- tables
@@ -163,6 +172,29 @@ def interp1(xb, n, y, x, cubic):
     return y[i] + s * (y[i + 1] - y[i])
 
 
+@njit(inline="always", **KJIT)
+def _exp_small(z):
+    """exp(z): a degree-6 Taylor polynomial for |z| < 0.01 (truncation below 2e-18, i.e. exact to round-off),
+    math.exp otherwise. The atmosphere table steps are 10 m, so |z| <= 0.002 there."""
+    if -0.01 < z < 0.01:
+        return 1.0 + z * (1.0 + z * (0.5 + z * (1.0 / 6.0 + z * (1.0 / 24.0 + z * (1.0 / 120.0 + z * (1.0 / 720.0))))))
+    return math.exp(z)
+
+
+@njit(inline="always", **KJIT)
+def _cos_sin_small(d):
+    """(cos d, sin d): Taylor polynomials to degree 14 / 13 for |d| < 0.5 (truncation below 3e-17, i.e. round-off),
+    the library functions otherwise. Gimbal deflections are a few degrees."""
+    if -0.5 < d < 0.5:
+        d2 = d * d
+        c = 1.0 + d2 * (-0.5 + d2 * (1.0 / 24.0 + d2 * (-1.0 / 720.0 + d2 * (1.0 / 40320.0 + d2 * (
+            -1.0 / 3628800.0 + d2 * (1.0 / 479001600.0 + d2 * (-1.0 / 87178291200.0)))))))
+        sn = d * (1.0 + d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0 + d2 * (1.0 / 362880.0 + d2 * (
+            -1.0 / 39916800.0 + d2 * (1.0 / 6227020800.0)))))))
+        return c, sn
+    return math.cos(d), math.sin(d)
+
+
 # ----------------------------------------------------------------------------- derivative
 @njit(**JIT)
 def deriv(t, x, dx, disc, ucmd, pm,
@@ -211,9 +243,10 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     # 1. mass properties (additive rows about the datum, then parallel axis to the centre of mass)
     _mass_sum(x, disc, mp_bp, mp_rows, mp_n, nE, nG, work)
     m = work[0]
-    cx = work[1] / m
-    cy = work[2] / m
-    cz = work[3] / m
+    inv_m = 1.0 / m
+    cx = work[1] * inv_m
+    cy = work[2] * inv_m
+    cz = work[3] * inv_m
     cc = cx * cx + cy * cy + cz * cz
     Jxx = work[4] - m * (cc - cx * cx)
     Jyy = work[5] - m * (cc - cy * cy)
@@ -223,19 +256,10 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     Jyz = work[9] + m * cy * cz
 
     # 2. attitude DCM and geodetic position
-    # C_BI as scalars (flightsim.frames.dcm_from_quat_s, inlined)
-    C00 = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
-    C01 = 2.0 * (q1 * q2 + q0 * q3)
-    C02 = 2.0 * (q1 * q3 - q0 * q2)
-    C10 = 2.0 * (q1 * q2 - q0 * q3)
-    C11 = q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3
-    C12 = 2.0 * (q2 * q3 + q0 * q1)
-    C20 = 2.0 * (q1 * q3 + q0 * q2)
-    C21 = 2.0 * (q2 * q3 - q0 * q1)
-    C22 = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+    C00, C01, C02, C10, C11, C12, C20, C21, C22 = _dcm_bi(q0, q1, q2, q3)
     ex = cth * rx + sth * ry                      # ECEF position
     ey = -sth * rx + cth * ry
-    sl, cl, slon, clon, h = geodetic_from_ecef_s(ex, ey, rz, ea, ef)
+    sl, cl, slon, clon, h = _geodetic_inl(ex, ey, rz, ea, ef)
 
     # 3. atmosphere (uniform table: log-linear in p and rho; above the top p = rho = 0, T and a held)
     # grid coordinate xg = h / (1 + h / r0): geopotential altitude for the standard atmospheres (layer bases on
@@ -260,8 +284,9 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         p_a = 0.0              # the thesis' convention: no air above the model top
         rho = 0.0
     else:
-        p_a = math.exp(atm_tab[1, ia] + fr * (atm_tab[1, ia + 1] - atm_tab[1, ia]))
-        rho = math.exp(atm_tab[2, ia] + fr * (atm_tab[2, ia + 1] - atm_tab[2, ia]))
+        # log-linear: p = p_i exp(fr (ln p_i+1 - ln p_i)); rows 4-7 hold p_i, the log step, rho_i, its log step
+        p_a = atm_tab[4, ia] * _exp_small(fr * atm_tab[5, ia])
+        rho = atm_tab[6, ia] * _exp_small(fr * atm_tab[7, ia])
 
     # wind (NED, Earth-relative; piecewise linear in altitude, held below the first point, zero above the top)
     wN = 0.0
@@ -369,12 +394,14 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         qS = qbar * S
         Fx = -qS * CA
         if cross > 1e-12:
-            Fy = -qS * CN * vb / cross
-            Fz = -qS * CN * wb / cross
+            qcn = qS * CN / cross
+            Fy = -qcn * vb
+            Fz = -qcn * wb
         if CD != 0.0:
-            Fx -= qS * CD * ub / V
-            Fy -= qS * CD * vb / V
-            Fz -= qS * CD * wb / V
+            qcd = qS * CD / V
+            Fx -= qcd * ub
+            Fy -= qcd * vb
+            Fz -= qcd * wb
         # moment of the aerodynamic force applied at (xcp, 0, 0) about the centre of mass
         lx = xcp - cx
         ly = -cy
@@ -385,9 +412,10 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         if V > 1e-6:
             b = ae_s[cfg, 1]
             c = ae_s[cfg, 2]
-            Mx += qS * b * ae_s[cfg, 3] * wx * b / (2.0 * V)
-            My += qS * c * ae_s[cfg, 4] * wy * c / (2.0 * V)
-            Mz += qS * b * ae_s[cfg, 5] * wz * b / (2.0 * V)
+            q2v = qS / (2.0 * V)
+            Mx += q2v * b * b * ae_s[cfg, 3] * wx
+            My += q2v * c * c * ae_s[cfg, 4] * wy
+            Mz += q2v * b * b * ae_s[cfg, 5] * wz
     FAx, FAy, FAz, MAx, MAy, MAz = Fx, Fy, Fz, Mx, My, Mz
 
     # 5. propulsion
@@ -426,11 +454,16 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
             dy = lim
         if dy < -lim:
             dy = -lim
-        ep = eg_f[g, 6] + dp
-        ey_ = eg_f[g, 7] + dy
-        ux = math.cos(ep) * math.cos(ey_)
-        uy = math.sin(ey_)
-        uz = math.sin(ep) * math.cos(ey_)
+        # direction of (cant + deflection) by angle addition: cos/sin of the cant angles are packed (columns 12-15)
+        cdp, sdp = _cos_sin_small(dp)
+        cdy, sdy = _cos_sin_small(dy)
+        cep = eg_f[g, 12] * cdp - eg_f[g, 13] * sdp
+        sep = eg_f[g, 13] * cdp + eg_f[g, 12] * sdp
+        cey = eg_f[g, 14] * cdy - eg_f[g, 15] * sdy
+        sey = eg_f[g, 15] * cdy + eg_f[g, 14] * sdy
+        ux = cep * cey
+        uy = sey
+        uz = sep * cey
         tx = T * ux
         ty = T * uy
         tz = T * uz
@@ -450,9 +483,9 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     gx, gy, gz = gravity_s(rx, ry, rz, mu, ea, J2)
 
     # 7. translational and rotational derivatives
-    fIx = (C00 * Fx + C10 * Fy + C20 * Fz) / m     # specific force, ECI
-    fIy = (C01 * Fx + C11 * Fy + C21 * Fz) / m
-    fIz = (C02 * Fx + C12 * Fy + C22 * Fz) / m
+    fIx = (C00 * Fx + C10 * Fy + C20 * Fz) * inv_m     # specific force, ECI
+    fIy = (C01 * Fx + C11 * Fy + C21 * Fz) * inv_m
+    fIz = (C02 * Fx + C12 * Fy + C22 * Fz) * inv_m
     dx[0] = vx
     dx[1] = vy
     dx[2] = vz
@@ -476,10 +509,10 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     c11 = Jxx * Jzz - Jxz * Jxz
     c12 = Jxy * Jxz - Jxx * Jyz
     c22 = Jxx * Jyy - Jxy * Jxy
-    det = Jxx * c00 + Jxy * c01 + Jxz * c02
-    dx[10] = (c00 * bx + c01 * by + c02 * bz) / det
-    dx[11] = (c01 * bx + c11 * by + c12 * bz) / det
-    dx[12] = (c02 * bx + c12 * by + c22 * bz) / det
+    idet = 1.0 / (Jxx * c00 + Jxy * c01 + Jxz * c02)
+    dx[10] = (c00 * bx + c01 * by + c02 * bz) * idet
+    dx[11] = (c01 * bx + c11 * by + c12 * bz) * idet
+    dx[12] = (c02 * bx + c12 * by + c22 * bz) * idet
     dx[iS] = fIx
     dx[iS + 1] = fIy
     dx[iS + 2] = fIz
@@ -542,9 +575,9 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         y[31] = p_a
         y[32] = T_K
         y[33] = a_s
-        y[34] = Fx / m
-        y[35] = Fy / m
-        y[36] = Fz / m
+        y[34] = Fx * inv_m
+        y[35] = Fy * inv_m
+        y[36] = Fz * inv_m
         y[37] = wN
         y[38] = wE
         y[39] = wD
@@ -555,18 +588,22 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
 @njit(**KJIT)
 def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                 mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
-                atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
-    """Advance trajectory i by up to nsteps RK4 steps from step index k0 (t = k * dt). Returns steps taken."""
+                atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, sc):
+    """Advance trajectory i by up to nsteps RK4 steps from step index k0 (t = k * dt). Returns steps taken.
+
+    sc: scratch rows from _scratch (the stepper runs without the reference-counting runtime, so it does not
+    allocate).
+    """
     nx = x.shape[1]
     xi = x[i]
     di = disc[i]
-    k1 = np.empty(nx)
-    k2 = np.empty(nx)
-    k3 = np.empty(nx)
-    k4 = np.empty(nx)
-    xt = np.empty(nx)
-    work = np.empty(19 + ae_mach.shape[1] + 4)
-    ydummy = np.empty(1)
+    k1 = sc[0]
+    k2 = sc[1]
+    k3 = sc[2]
+    k4 = sc[3]
+    xt = sc[4]
+    work = sc[5]
+    ydummy = sc[6]
     iP = 13
     maxev = ev.shape[1]
     # per-trajectory views made once per call, not once per step
@@ -631,7 +668,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                 _event(ev, ev_n, i, kn, EV_CUTOFF, g_cut)
             elif e_dep >= 0:
                 xi[iP + e_dep] = 0.0
-            _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt)
+            _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt, work)
             code = _rk4(t + h1, dt - h1, xi, k1, k2, k3, k4, xt, di, uc, pmi, mp_bp, mp_rows,
                         mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne,
                         wn, gu, gust_s, earth_p, nE, nG, work, ydummy)
@@ -639,7 +676,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                 _stop(di, ST_TABLE, k, i, ev, ev_n)
                 break
         taken += 1
-        _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt)
+        _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt, work)
         ok = True
         for j in range(nx):
             if not math.isfinite(xi[j]):
@@ -687,6 +724,16 @@ def _rk4(t, h, xi, k1, k2, k3, k4, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, 
     nx = xi.shape[0]
     om = earth_p[4]
     hh = 0.5 * h
+    # Earth-rotation angle at the stage times t, t + h/2, t + h by angle addition (one cos/sin pair per step)
+    c0 = math.cos(om * t)
+    s0 = math.sin(om * t)
+    ch, sh = _cos_sin_small(om * hh)
+    cf = ch * ch - sh * sh
+    sf = 2.0 * sh * ch
+    c1 = c0 * ch - s0 * sh
+    s1 = s0 * ch + c0 * sh
+    c3 = c0 * cf - s0 * sf
+    s3 = s0 * cf + c0 * sf
     for j in range(nx):
         xt[j] = xi[j]
     vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
@@ -696,12 +743,17 @@ def _rk4(t, h, xi, k1, k2, k3, k4, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, 
     for st in range(4):
         if st == 0:
             ts = t
+            cth = c0
+            sth = s0
         elif st == 3:
             ts = t + h
+            cth = c3
+            sth = s3
         else:
             ts = t + hh
-        th = om * ts
-        a = deriv_cs(ts, math.cos(th), math.sin(th), xt, k1, di, uc, pmi, vt, et, nE, nG, work, False, yd)
+            cth = c1
+            sth = s1
+        a = deriv_cs(ts, cth, sth, xt, k1, di, uc, pmi, vt, et, nE, nG, work, False, yd)
         if a == 4:
             table_out = True
         elif a == -1:
@@ -735,8 +787,8 @@ def _rk4(t, h, xi, k1, k2, k3, k4, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, 
     return 0
 
 
-@njit(**JIT)
-def _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt):
+@njit(**KJIT)
+def _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt, acc):
     """Depletion and jettison at a step (or split-step) boundary."""
     iP = 13
     for e in range(nE):
@@ -749,7 +801,7 @@ def _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, 
             _event(ev, ev_n, i, kn, EV_DEPLETION, g)
     for e in range(nE):
         if el_i[e, 0] != 0 and di[3 + nG + e] != 0 and xi[iP + e] <= 0.0 and mp_n[e] > 1:
-            _jettison(xi, di, e, kn * dt, mp_bp, mp_rows, mp_n, nE, nG, el_i)
+            _jettison(xi, di, e, mp_bp, mp_rows, mp_n, nE, nG, el_i, acc)
             _event(ev, ev_n, i, kn, EV_JETTISON, e)
 
 
@@ -794,37 +846,53 @@ def _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc):
             acc[k] += mp_rows[e, i, k] + s * (mp_rows[e, i + 1, k] - mp_rows[e, i, k])
 
 
-@njit(**JIT)
-def _jettison(xi, di, e, t, mp_bp, mp_rows, mp_n, nE, nG, el_i):
-    """Element e leaves: the state follows the new centre of mass (position and velocity of a body point)."""
-    acc = np.empty(10)
+@njit(**KJIT)
+def _jettison(xi, di, e, mp_bp, mp_rows, mp_n, nE, nG, el_i, acc):
+    """Element e leaves: the state follows the new centre of mass (position and velocity of a body point).
+
+    acc: scratch of length >= 10 (no allocation: the stepper runs without the reference-counting runtime)."""
     _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc)
-    c0 = acc[1:4] / acc[0]
+    c0x = acc[1] / acc[0]
+    c0y = acc[2] / acc[0]
+    c0z = acc[3] / acc[0]
     di[3 + nG + e] = 0
     _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc)
-    c1 = acc[1:4] / acc[0]
-    C = np.empty((3, 3))
-    dcm_from_quat_s(xi[6], xi[7], xi[8], xi[9], C)
-    dB = c1 - c0
+    dBx = acc[1] / acc[0] - c0x
+    dBy = acc[2] / acc[0] - c0y
+    dBz = acc[3] / acc[0] - c0z
+    q0, q1, q2, q3 = xi[6], xi[7], xi[8], xi[9]
     # r_I += C_IB dB ; v_I += C_IB (w x dB)
+    C00, C01, C02, C10, C11, C12, C20, C21, C22 = _dcm_bi(q0, q1, q2, q3)
     wx, wy, wz = xi[10], xi[11], xi[12]
-    wd = np.array([wy * dB[2] - wz * dB[1], wz * dB[0] - wx * dB[2], wx * dB[1] - wy * dB[0]])
-    for j in range(3):
-        xi[j] += C[0, j] * dB[0] + C[1, j] * dB[1] + C[2, j] * dB[2]
-        xi[3 + j] += C[0, j] * wd[0] + C[1, j] * wd[1] + C[2, j] * wd[2]
+    wdx = wy * dBz - wz * dBy
+    wdy = wz * dBx - wx * dBz
+    wdz = wx * dBy - wy * dBx
+    xi[0] += C00 * dBx + C10 * dBy + C20 * dBz
+    xi[1] += C01 * dBx + C11 * dBy + C21 * dBz
+    xi[2] += C02 * dBx + C12 * dBy + C22 * dBz
+    xi[3] += C00 * wdx + C10 * wdy + C20 * wdz
+    xi[4] += C01 * wdx + C11 * wdy + C21 * wdz
+    xi[5] += C02 * wdx + C12 * wdy + C22 * wdz
     if el_i[e, 1] >= 0:
         di[1] = el_i[e, 1]
 
 
 # ----------------------------------------------------------------------------- batch drivers
 @njit(**JIT)
+def _scratch(x, ae_mach):
+    """Scratch rows for advance_one: k1, k2, k3, k4, the stage state, the derivative's work array, a dummy output."""
+    return np.empty((7, max(x.shape[1], 23 + ae_mach.shape[1])))
+
+
+@njit(**JIT)
 def advance_serial(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                    mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                    atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
+    sc = _scratch(x, ae_mach)
     for jj in range(idx.shape[0]):
         advance_one(idx[jj], nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, mp_bp, mp_rows, mp_n,
                     el_i, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne,
-                    w_n, gust, gust_s, earth_p, nE, nG)
+                    w_n, gust, gust_s, earth_p, nE, nG, sc)
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -832,9 +900,10 @@ def advance_parallel(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, st
                      mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                      atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
     for jj in prange(idx.shape[0]):
+        sc = _scratch(x, ae_mach)
         advance_one(idx[jj], nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, mp_bp, mp_rows, mp_n,
                     el_i, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne,
-                    w_n, gust, gust_s, earth_p, nE, nG)
+                    w_n, gust, gust_s, earth_p, nE, nG, sc)
 
 
 @njit(**JIT)

@@ -212,12 +212,13 @@ def _pack_vehicle(v: VehicleModel):
         mp_rows[i, :n] = e.props
         el_i[i] = (1 if e.jettison_on_depletion else 0, e.aero_config_after_jettison)
     eg_i = np.zeros(max(G, 1), np.int64)
-    eg_f = np.zeros((max(G, 1), 12))
+    eg_f = np.zeros((max(G, 1), 16))
     for g, grp in enumerate(v.engine_groups):
         eg_i[g] = grp.element
+        cp, cy = grp.cant_pitch_rad, grp.cant_yaw_rad
         eg_f[g] = (grp.n_engines * grp.thrust_vac_N, grp.n_engines * grp.mdot_kg_s, grp.n_engines * grp.exit_area_m2,
-                   *grp.position_m, grp.cant_pitch_rad, grp.cant_yaw_rad, grp.gimbal_limit_rad, grp.actuator_tau_s,
-                   grp.actuator_rate_rad_s, 0.0)
+                   *grp.position_m, cp, cy, grp.gimbal_limit_rad, grp.actuator_tau_s,
+                   grp.actuator_rate_rad_s, 0.0, math.cos(cp), math.sin(cp), math.cos(cy), math.sin(cy))
     C = len(v.aero_configs)
     nM = max([a.mach.size for a in v.aero_configs] + [2])
     nA = max([a.alpha_rad.size for a in v.aero_configs] + [2])
@@ -248,7 +249,11 @@ def _pack_atmosphere(atm):
     n = T.size
     lp = np.log(np.maximum(np.asarray(tab.p, float), 1e-300))
     lr = np.log(np.maximum(np.asarray(tab.rho, float), 1e-300))
-    atm_tab = np.ascontiguousarray(np.vstack([T, lp, lr, np.asarray(tab.a, float)]))
+    # rows: T, ln p, ln rho, a, then for the kernel's log-linear interpolation p_i, ln p_i+1 - ln p_i, rho_i, and
+    # ln rho_i+1 - ln rho_i (last node: step 0)
+    step = lambda v: np.append(np.diff(v), 0.0)   # noqa: E731
+    atm_tab = np.ascontiguousarray(np.vstack([T, lp, lr, np.asarray(tab.a, float), np.exp(lp), step(lp), np.exp(lr),
+                                              step(lr)]))
     inv_r0 = 0.0 if not np.isfinite(tab.r0_m) else 1.0 / tab.r0_m
     x_top = tab.h_top_m * 1.0 / (1.0 + tab.h_top_m * inv_r0)
     atm_s = np.array([tab.h0_m, tab.dh_m, x_top, float(n), inv_r0])
