@@ -17,6 +17,15 @@ State vector of one trajectory (``x``, float64)::
 
 Discrete state (``disc``, int64): [status, aero_config, clamp_count, group_on[G]..., attached[E]...].
 
+Per-run parameters (``pm``, float64, one row per trajectory; built by ``flightsim.deltas.run_parameters``): the flown
+vehicle's departures from its model, unknown to the flight software::
+
+    0 thrust multiplier (all groups)   1 mass-flow multiplier (all groups)   2 CA and CD multiplier   3 CN multiplier
+    4 shift of the centre of pressure along body x [m]
+    5 + 6 g + (0..5)   group g: thrust multiplier, mass-flow multiplier, cos and sin of (cant + misalignment) in
+                       pitch, cos and sin of (cant + misalignment) in yaw
+    5 + 6 G + 10 e + (0..9)   element e: additive mass-property row (MASS_COLUMNS) added while it is attached
+
 Order of evaluation inside one derivative call (and why):
  1. mass properties from the propellant state (everything below needs m, c, J);
  2. position -> geodetic (altitude drives the atmosphere and the wind);
@@ -41,6 +50,18 @@ from numba import njit, prange
 
 from .earth import gravity_s
 from .frames import JIT, dcm_from_quat_t, geodetic_from_ecef_s
+
+# per-run parameter layout (pm columns; see the module docstring)
+PM_XCP = 4
+PM_GROUP = 5
+PM_GROUP_W = 6
+PM_ELEM_W = 10
+
+
+def pm_width(nE, nG):
+    """Number of per-run parameter columns for nE mass elements and nG engine groups."""
+    return PM_GROUP + PM_GROUP_W * nG + PM_ELEM_W * nE
+
 
 # status codes (disc[:, 0])
 RUNNING = 0
@@ -241,7 +262,7 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     status = 0
 
     # 1. mass properties (additive rows about the datum, then parallel axis to the centre of mass)
-    _mass_sum(x, disc, mp_bp, mp_rows, mp_n, nE, nG, work)
+    _mass_sum(x, disc, mp_bp, mp_rows, mp_n, nE, nG, work, pm)
     m = work[0]
     inv_m = 1.0 / m
     cx = work[1] * inv_m
@@ -372,7 +393,7 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
             col = work[19:19 + ae_mach.shape[1]]
             CA = interp2(ae_mach[cfg], nM, ae_alpha[cfg], nA, ae_tab[cfg, 0], Mc, Ac, True, col) * pm[2]
             CN = interp2(ae_mach[cfg], nM, ae_alpha[cfg], nA, ae_tab[cfg, 1], Mc, Ac, True, col) * pm[3]
-            xcp = interp2(ae_mach[cfg], nM, ae_alpha[cfg], nA, ae_tab[cfg, 2], Mc, Ac, True, col)
+            xcp = interp2(ae_mach[cfg], nM, ae_alpha[cfg], nA, ae_tab[cfg, 2], Mc, Ac, True, col) + pm[PM_XCP]
             CD = interp1(ae_mach[cfg], nM, ae_cd[cfg], Mc, True) * pm[2]
         else:
             # bilinear: one index search and one set of weights for the three tables of the same grid
@@ -389,7 +410,7 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
             CN = (w00 * ae_tab[cfg, 1, im, ja] + w01 * ae_tab[cfg, 1, im, ja + 1] + w10 * ae_tab[cfg, 1, im + 1, ja]
                   + w11 * ae_tab[cfg, 1, im + 1, ja + 1]) * pm[3]
             xcp = (w00 * ae_tab[cfg, 2, im, ja] + w01 * ae_tab[cfg, 2, im, ja + 1]
-                   + w10 * ae_tab[cfg, 2, im + 1, ja] + w11 * ae_tab[cfg, 2, im + 1, ja + 1])
+                   + w10 * ae_tab[cfg, 2, im + 1, ja] + w11 * ae_tab[cfg, 2, im + 1, ja + 1]) + pm[PM_XCP]
             CD = (ae_cd[cfg, im] + sx * (ae_cd[cfg, im + 1] - ae_cd[cfg, im])) * pm[2]
         qS = qbar * S
         Fx = -qS * CA
@@ -441,7 +462,8 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         # a group runs while its on-flag is set: the stepper stops it exactly at depletion
         if disc[3 + g] == 0 or disc[3 + nG + e] == 0:
             continue
-        T = eg_f[g, 0] * pm[0] - p_a * eg_f[g, 2]
+        gb = PM_GROUP + PM_GROUP_W * g
+        T = eg_f[g, 0] * pm[0] * pm[gb] - p_a * eg_f[g, 2]
         if T < 0.0:
             T = 0.0
         dp = x[iD + 2 * g]
@@ -454,13 +476,14 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
             dy = lim
         if dy < -lim:
             dy = -lim
-        # direction of (cant + deflection) by angle addition: cos/sin of the cant angles are packed (columns 12-15)
+        # direction of (cant + misalignment + deflection) by angle addition from the per-run cos/sin of
+        # (cant + misalignment)
         cdp, sdp = _cos_sin_small(dp)
         cdy, sdy = _cos_sin_small(dy)
-        cep = eg_f[g, 12] * cdp - eg_f[g, 13] * sdp
-        sep = eg_f[g, 13] * cdp + eg_f[g, 12] * sdp
-        cey = eg_f[g, 14] * cdy - eg_f[g, 15] * sdy
-        sey = eg_f[g, 15] * cdy + eg_f[g, 14] * sdy
+        cep = pm[gb + 2] * cdp - pm[gb + 3] * sdp
+        sep = pm[gb + 3] * cdp + pm[gb + 2] * sdp
+        cey = pm[gb + 4] * cdy - pm[gb + 5] * sdy
+        sey = pm[gb + 5] * cdy + pm[gb + 4] * sdy
         ux = cep * cey
         uy = sey
         uz = sep * cey
@@ -476,7 +499,7 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         Mx += ly * tz - lz * ty
         My += lz * tx - lx * tz
         Mz += lx * ty - ly * tx
-        dx[iP + e] -= eg_f[g, 1] * pm[1]
+        dx[iP + e] -= eg_f[g, 1] * pm[1] * pm[gb + 1]
         thrust_tot += T
 
     # 6. gravitation
@@ -637,7 +660,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
             md = 0.0
             for g in range(nG):
                 if eg_i[g] == e and di[3 + g] != 0:
-                    md += eg_f[g, 1] * pm[i, 1]
+                    md += eg_f[g, 1] * pm[i, 1] * pm[i, PM_GROUP + PM_GROUP_W * g + 1]
             if md > 0.0 and xi[iP + e] > 0.0 and xi[iP + e] < md * tau:
                 tau = xi[iP + e] / md
                 e_dep = e
@@ -668,7 +691,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                 _event(ev, ev_n, i, kn, EV_CUTOFF, g_cut)
             elif e_dep >= 0:
                 xi[iP + e_dep] = 0.0
-            _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt, work)
+            _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt, work, pmi)
             code = _rk4(t + h1, dt - h1, xi, k1, k2, k3, k4, xt, di, uc, pmi, mp_bp, mp_rows,
                         mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne,
                         wn, gu, gust_s, earth_p, nE, nG, work, ydummy)
@@ -676,7 +699,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                 _stop(di, ST_TABLE, k, i, ev, ev_n)
                 break
         taken += 1
-        _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt, work)
+        _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt, work, pmi)
         ok = True
         for j in range(nx):
             if not math.isfinite(xi[j]):
@@ -788,7 +811,7 @@ def _rk4(t, h, xi, k1, k2, k3, k4, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, 
 
 
 @njit(**KJIT)
-def _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt, acc):
+def _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt, acc, pmi):
     """Depletion and jettison at a step (or split-step) boundary."""
     iP = 13
     for e in range(nE):
@@ -801,7 +824,7 @@ def _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, 
             _event(ev, ev_n, i, kn, EV_DEPLETION, g)
     for e in range(nE):
         if el_i[e, 0] != 0 and di[3 + nG + e] != 0 and xi[iP + e] <= 0.0 and mp_n[e] > 1:
-            _jettison(xi, di, e, mp_bp, mp_rows, mp_n, nE, nG, el_i, acc)
+            _jettison(xi, di, e, mp_bp, mp_rows, mp_n, nE, nG, el_i, acc, pmi)
             _event(ev, ev_n, i, kn, EV_JETTISON, e)
 
 
@@ -821,15 +844,19 @@ def _stop(di, code, k, i, ev, ev_n):
 
 
 @njit(inline="always", **KJIT)
-def _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc):
+def _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc, pmi):
     """acc[0:10] = the additive mass-property rows (``flightsim.vehicle.MASS_COLUMNS``) of the attached elements,
-    each interpolated linearly at its propellant (clamped into its table). Used by the derivative every stage and by
-    the jettison event."""
+    each interpolated linearly at its propellant (clamped into its table), plus each attached element's per-run
+    mass-property delta (pmi, see the module docstring). Used by the derivative every stage and by the jettison
+    event."""
     for k in range(10):
         acc[k] = 0.0
     for e in range(nE):
         if di[3 + nG + e] == 0:
             continue
+        eb = PM_GROUP + PM_GROUP_W * nG + PM_ELEM_W * e
+        for k in range(10):
+            acc[k] += pmi[eb + k]
         n = mp_n[e]
         if n == 1:
             for k in range(10):
@@ -847,16 +874,16 @@ def _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc):
 
 
 @njit(**KJIT)
-def _jettison(xi, di, e, mp_bp, mp_rows, mp_n, nE, nG, el_i, acc):
+def _jettison(xi, di, e, mp_bp, mp_rows, mp_n, nE, nG, el_i, acc, pmi):
     """Element e leaves: the state follows the new centre of mass (position and velocity of a body point).
 
     acc: scratch of length >= 10 (no allocation: the stepper runs without the reference-counting runtime)."""
-    _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc)
+    _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc, pmi)
     c0x = acc[1] / acc[0]
     c0y = acc[2] / acc[0]
     c0z = acc[3] / acc[0]
     di[3 + nG + e] = 0
-    _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc)
+    _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc, pmi)
     dBx = acc[1] / acc[0] - c0x
     dBy = acc[2] / acc[0] - c0y
     dBz = acc[3] / acc[0] - c0z

@@ -29,6 +29,7 @@ from .earth import Earth
 from .errors import InputError, check_finite, check_positive, check_range
 from .frames import (dcm_from_euler321, dcm_ned_from_ecef, ecef_from_geodetic, quat_from_dcm)
 from .fsw import Commands, FlightSoftware, FrameTruth, IdealSensors, Measurements, Sensors
+from .deltas import VehicleDeltas, run_parameters
 from .vehicle import VehicleModel
 
 _I_ALT = K.YI["alt_m"]
@@ -212,13 +213,13 @@ def _pack_vehicle(v: VehicleModel):
         mp_rows[i, :n] = e.props
         el_i[i] = (1 if e.jettison_on_depletion else 0, e.aero_config_after_jettison)
     eg_i = np.zeros(max(G, 1), np.int64)
-    eg_f = np.zeros((max(G, 1), 16))
+    eg_f = np.zeros((max(G, 1), 12))
     for g, grp in enumerate(v.engine_groups):
         eg_i[g] = grp.element
-        cp, cy = grp.cant_pitch_rad, grp.cant_yaw_rad
+        # the kernel takes the thrust direction from the per-run parameters (cant + misalignment), see deltas.py
         eg_f[g] = (grp.n_engines * grp.thrust_vac_N, grp.n_engines * grp.mdot_kg_s, grp.n_engines * grp.exit_area_m2,
-                   *grp.position_m, cp, cy, grp.gimbal_limit_rad, grp.actuator_tau_s,
-                   grp.actuator_rate_rad_s, 0.0, math.cos(cp), math.sin(cp), math.cos(cy), math.sin(cy))
+                   *grp.position_m, grp.cant_pitch_rad, grp.cant_yaw_rad, grp.gimbal_limit_rad, grp.actuator_tau_s,
+                   grp.actuator_rate_rad_s, 0.0)
     C = len(v.aero_configs)
     nM = max([a.mach.size for a in v.aero_configs] + [2])
     nA = max([a.alpha_rad.size for a in v.aero_configs] + [2])
@@ -362,13 +363,17 @@ class Simulation:
 
     # -- the run -----------------------------------------------------------------------------
     def run(self, initial: InitialState, t_final: float, wind=None, gust_ned=None, gust_dt: float = 0.1,
-            multipliers: dict | None = None, seed=None, progress=None) -> SimResult:
+            multipliers: dict | None = None, seed=None, progress=None, deltas: VehicleDeltas | None = None
+            ) -> SimResult:
         """Fly N trajectories from ``initial`` until ``t_final`` [s] or their stop conditions.
 
         wind: overrides the simulation's wind: one model for all, or a sequence of N models.
         gust_ned: (N, nT, 3) [m/s] time series of gust velocities (NED) sampled every ``gust_dt`` from t = 0,
             added to the wind (e.g. Dryden turbulence from ``flightsim.turbulence``).
         multipliers: per-trajectory dispersion factors, each (N,) or scalar: ``thrust``, ``mdot``, ``CA``, ``CN``.
+        deltas: per-trajectory departures of the flown vehicle from its model (``flightsim.deltas.VehicleDeltas``:
+            per-group thrust and mass-flow scales and misalignments, per-element dry mass and centre-of-mass
+            offsets, centre-of-pressure shift); the flight software does not know them.
         seed: passed to ``sensors.reset``. progress: callable(t) invoked every recorded frame (progress bars).
         """
         wall0 = _time.perf_counter()
@@ -395,22 +400,14 @@ class Simulation:
         else:
             x[:, 13:13 + nE] = [e.prop_initial_kg for e in v.elements]
         disc = np.zeros((n, 3 + nG + nE), np.int64)
-        disc[:, 3:3 + nG] = 1
+        # a group drawing from an empty tank does not start (it would otherwise burn until the first step boundary)
+        for g, grp in enumerate(v.engine_groups):
+            disc[:, 3 + g] = x[:, 13 + grp.element] > 0.0
         disc[:, 3 + nG:] = 1
         # jettison already-empty elements? No: the user's initial state defines what is attached.
         ucmd = np.zeros((n, max(nG, 1), 2))
         cut_t = np.full((n, max(nG, 1)), np.inf)
-        pm = np.ones((n, 4))
-        if multipliers:
-            for key, col in (("thrust", 0), ("mdot", 1), ("CA", 2), ("CN", 3)):
-                if key in multipliers:
-                    val = np.broadcast_to(check_finite(f"multipliers.{key}", multipliers[key]), (n,))
-                    if np.any(val <= 0):
-                        raise InputError(f"multipliers.{key}", float(val.min()), "> 0")
-                    pm[:, col] = val
-            unknown = set(multipliers) - {"thrust", "mdot", "CA", "CN"}
-            if unknown:
-                raise InputError("multipliers", sorted(unknown), "keys among thrust, mdot, CA, CN")
+        pm = run_parameters(v, n, multipliers, deltas)
         winds = self.wind if wind is None else wind
         if winds is None or not isinstance(winds, (list, tuple)):
             winds = [winds]

@@ -18,18 +18,21 @@ What each run's draws change (keys of ``vehicles/dispersions/default.toml``; abs
 * wind: ``wind.profile.*`` -- the design profile (e.g. Van69, flown as a headwind along the launch azimuth)
   times the drawn ``scale``, or the synthetic random profile (``alt_m``, ``north_m_s``, ``east_m_s``), or none;
   ``wind.gust.t_s`` / ``wind.gust.ned_m_s``: discrete gust + Dryden turbulence, added by the core (per run);
-* thrust and mass flow: ONE multiplier per run for all engines (the core multiplies every group alike): the
-  lift-off-thrust-weighted mean of ``vehicle.engines.{core,booster}.thrust_scale`` (3 core + 7 booster engines);
-  mass flow ``thrust / isp`` (``isp_scale`` weighted likewise). The flight software knows only nominal values;
-* aerodynamics: ``vehicle.aero.CA_scale``, ``CN_scale`` (per-run multipliers of the core);
+* engines, per group (``flightsim.deltas.VehicleDeltas``; the group drawing from element ``core`` takes the keys
+  ``vehicle.engines.core.*``): ``thrust_scale`` (vacuum thrust), ``isp_scale`` (mass flow = thrust scale / Isp
+  scale), ``misalignment`` (pitch, yaw added to the installed cant). The flight software knows only nominal values;
+  the reported ``thrust_multiplier`` / ``mdot_multiplier`` are their lift-off-thrust-weighted means;
+* mass, per element: ``vehicle.mass.<element>.dry_mass_delta`` (added at the element's dry centre of mass) and
+  ``cg_x_delta``, ``cg_z_delta`` (the dry structure moved), leaving with the element at jettison;
+* aerodynamics: ``vehicle.aero.CA_scale``, ``CN_scale`` (multipliers), ``xcp_delta`` (centre of pressure moved
+  along the body axis, positive towards the nose);
 * sensors: IMU accelerometer bias, scale factor, platform misalignment, gyro bias (platform drift) and random
   walks (``sensors.imu.*``), each run from its own generator seeded by ``sensors.noise_seed`` (``RunIMU``);
 * initial conditions: ``initial.azimuth_delta`` and ``initial.attitude_error`` (yaw, pitch, roll) on the pad.
 
-Not dispersed (the core has no per-run hook; see the report in ``runs/bench_montecarlo.py``): the split between
-core and booster thrust, engine misalignment, dry-mass and centre-of-mass deltas, propellant load (loaded to the
-top of the mass table, so a scale above 1 cannot be flown), ``xcp_delta``, ``liftoff_delay`` (no effect in this
-model besides the Earth's orientation at lift-off).
+Not dispersed: the propellant load (``propellant_scale``: the tanks are loaded to the top of their mass tables, so
+a scale above 1 cannot be flown without extrapolating the tables) and ``liftoff_delay`` (no effect in this model
+besides the Earth's orientation at lift-off).
 
 A run fails (status 'failed' with the reason) on ground impact, a non-finite state, the time limit reached without
 PEG cutoff, a stop for any other reason than the flight software's end of flight after cutoff, or an insertion
@@ -205,13 +208,8 @@ class AscentMC:
             sim = Simulation(b.vehicle, b.earth, wind=None, dt=self.dt, fsw_dt=b.mission.gnc_dt_s,
                              flight_software=fsw, record_dt=self.record_dt)
             T = np.array([g.n_engines * g.thrust_vac_N for g in b.vehicle.engine_groups])
-            elem_of = {e.name: i for i, e in enumerate(b.vehicle.elements)}
-            w_group = {}
-            for g, grp in enumerate(b.vehicle.engine_groups):
-                nm = b.vehicle.elements[grp.element].name
-                w_group[nm] = w_group.get(nm, 0.0) + T[g] / T.sum()
-            c = dict(b=b, setup=setup, fsw=fsw, sim=sim, w_group=w_group, elem_of=elem_of, wind_cache={},
-                     load_wind=load_wind_profile)
+            w_group = {grp.name: T[g] / T.sum() for g, grp in enumerate(b.vehicle.engine_groups)}
+            c = dict(b=b, setup=setup, fsw=fsw, sim=sim, w_group=w_group, wind_cache={}, load_wind=load_wind_profile)
             _CACHE.clear()
             _CACHE[key] = c
         return c
@@ -227,17 +225,18 @@ class AscentMC:
         n = len(draws)
         winds, wind_peak = self._winds(c, draws)
         gust, gust_dt = self._gusts(draws)
-        mult = self._multipliers(c, draws)
+        mult, deltas, mean = self._vehicle(c, draws)
         ic = self._initial(c, draws)
         sim.sensors = self._sensors(draws) if self.sensors else None
         if sim.sensors is None:
             from flightsim.fsw import IdealSensors
             sim.sensors = IdealSensors()
-        res = sim.run(ic, self.t_final, wind=winds, gust_ned=gust, gust_dt=gust_dt, multipliers=mult)
+        res = sim.run(ic, self.t_final, wind=winds, gust_ned=gust, gust_dt=gust_dt, multipliers=mult,
+                      deltas=deltas)
         out = []
         for j in range(n):
             try:
-                out.append(self._metrics(c, res, j, draws[j], wind_peak[j], mult))
+                out.append(self._metrics(c, res, j, draws[j], wind_peak[j], mean))
             except Exception as e:  # noqa: BLE001 - one run's bad numbers never cost the others
                 out.append(e)
         for j, k in enumerate(kinds):
@@ -285,16 +284,35 @@ class AscentMC:
             raise ValueError("wind.gust.t_s must start at 0 with a uniform step")
         return g, float(t[1] - t[0])
 
-    def _multipliers(self, c, draws):
-        w = c["w_group"]
-        th = np.zeros(len(draws))
-        isp = np.zeros(len(draws))
-        for nm, wt in w.items():
-            th += wt * np.array([float(_get(d, f"vehicle.engines.{nm}.thrust_scale", 1.0)) for d in draws])
-            isp += wt * np.array([float(_get(d, f"vehicle.engines.{nm}.isp_scale", 1.0)) for d in draws])
-        ca = np.array([float(_get(d, "vehicle.aero.CA_scale", 1.0)) for d in draws])
-        cn = np.array([float(_get(d, "vehicle.aero.CN_scale", 1.0)) for d in draws])
-        return {"thrust": th, "mdot": th / isp, "CA": ca, "CN": cn}
+    @staticmethod
+    def _vehicle(c, draws):
+        """The batch's vehicle dispersions: (multipliers, VehicleDeltas, lift-off-thrust-weighted mean scales)."""
+        from flightsim.deltas import VehicleDeltas
+        veh = c["b"].vehicle
+
+        def col(key, default=0.0, size=None):
+            if size is None:
+                return np.array([float(_get(d, key, default)) for d in draws])
+            return np.array([np.broadcast_to(np.asarray(_get(d, key, default), float), (size,)) for d in draws])
+        ts, ms, mis = {}, {}, {}
+        mean = {"thrust": np.zeros(len(draws)), "mdot": np.zeros(len(draws))}
+        for grp in veh.engine_groups:
+            el = veh.elements[grp.element].name
+            ts[grp.name] = col(f"vehicle.engines.{el}.thrust_scale", 1.0)
+            ms[grp.name] = ts[grp.name] / col(f"vehicle.engines.{el}.isp_scale", 1.0)
+            mis[grp.name] = col(f"vehicle.engines.{el}.misalignment", 0.0, 2)
+            mean["thrust"] += c["w_group"][grp.name] * ts[grp.name]
+            mean["mdot"] += c["w_group"][grp.name] * ms[grp.name]
+        dm, dcg = {}, {}
+        for el in veh.elements:
+            dm[el.name] = col(f"vehicle.mass.{el.name}.dry_mass_delta")
+            z = np.zeros(len(draws))
+            dcg[el.name] = np.stack([col(f"vehicle.mass.{el.name}.cg_x_delta"), z,
+                                     col(f"vehicle.mass.{el.name}.cg_z_delta")], axis=1)
+        deltas = VehicleDeltas(thrust_scale=ts, mdot_scale=ms, misalignment_rad=mis, dry_mass_kg=dm, dry_cg_m=dcg,
+                               xcp_m=col("vehicle.aero.xcp_delta"))
+        mult = {"CA": col("vehicle.aero.CA_scale", 1.0), "CN": col("vehicle.aero.CN_scale", 1.0)}
+        return mult, deltas, mean
 
     @staticmethod
     def _initial(c, draws):
@@ -321,7 +339,7 @@ class AscentMC:
                       float(_get(d0, "sensors.imu.angle_random_walk", 0.0)),
                       [int(_get(d, "sensors.noise_seed", 0)) for d in draws])
 
-    def _metrics(self, c, res, j, draw, wind_peak, mult) -> dict:
+    def _metrics(self, c, res, j, draw, wind_peak, mean) -> dict:
         from runs.ascent import insertion_errors
         b, fsw = c["b"], c["fsw"]
         t_cut = float(fsw.peg4.cutoff_time_s[j])
@@ -350,7 +368,7 @@ class AscentMC:
              "max_qalpha_psf_deg": float(np.max(qa[atm])) / PSF_DEG if atm.any() else float("nan"),
              "max_gimbal_deg": max(float(np.nanmax(np.abs(res[nm][j][alive]))) for nm in deltas) / DEG,
              "meco_s": t_cut, "wind_peak_speed_m_s": float(wind_peak),
-             "thrust_multiplier": float(mult["thrust"][j]), "mdot_multiplier": float(mult["mdot"][j]),
+             "thrust_multiplier": float(mean["thrust"][j]), "mdot_multiplier": float(mean["mdot"][j]),
              "history": hist}
         sep = [e["t"] for e in res.events_of(j) if e["name"] == "jettison"]
         m["booster_separation_s"] = float(sep[0]) if sep else float("nan")

@@ -104,6 +104,7 @@ def test_rk4_agrees_with_solve_ivp():
     a tumbling brick with damping: rotational and translational coupling)."""
     from scipy.integrate import solve_ivp
     from runs import nesc
+    from flightsim.deltas import run_parameters
     from flightsim.sim import _pack_vehicle, _pack_atmosphere, _pack_winds
     s = nesc.build(3)
     sim, ic = s.sim, s.initial
@@ -114,9 +115,10 @@ def test_rk4_agrees_with_solve_ivp():
     disc = np.array([0, 0, 0, 1], np.int64)
     work = np.empty(64)
     dx = np.empty(sim.nx)
+    pm = run_parameters(sim.vehicle, 1)[0]
 
     def f(t, x):
-        K.deriv(t, x, dx, disc, np.zeros((1, 2)), np.ones(4), veh["mp_bp"], veh["mp_rows"], veh["mp_n"],
+        K.deriv(t, x, dx, disc, np.zeros((1, 2)), pm, veh["mp_bp"], veh["mp_rows"], veh["mp_n"],
                 veh["eg_i"], veh["eg_f"], veh["ae_mach"], veh["ae_alpha"], veh["ae_tab"], veh["ae_cd"], veh["ae_s"],
                 veh["ae_n"], atm_s, atm_tab, w_alt[0], w_ne[0], w_n[0:1], np.zeros((1, 3)), np.array([0, 1.0, 0]),
                 sim.earth.params, 1, 0, work, False, np.empty(1))

@@ -119,6 +119,19 @@ def test_nominal_meets_insertion_tolerances_and_no_liftoff_is_ground_impact(flig
     assert bad["status"] == "failed" and bad["reason"] == "ground impact"
 
 
+def test_vehicle_dispersions_are_flown(flight):
+    """Per-group mass flow and per-element dry mass reach the truth (flightsim.deltas), unknown to the flight
+    software: the booster's tank empties 1 / 0.97 later; 500 kg more core dry mass arrives in orbit diluted by
+    the rocket equation (between 10 % and 100 % of it) and the vehicle still reaches its target."""
+    nominal = {"wind.profile.model": "design_scaled", "wind.profile.design": "van69", "wind.profile.scale": 1.0}
+    slow = dict(nominal, **{"vehicle.engines.booster.thrust_scale": 0.97})
+    heavy = dict(nominal, **{"vehicle.mass.core.dry_mass_delta": 500.0, "vehicle.mass.core.cg_z_delta": 0.05})
+    a, b, c = flight([nominal, slow, heavy], [0, 1, 2])
+    assert b["booster_separation_s"] == pytest.approx(a["booster_separation_s"] / 0.97, abs=2 * flight.dt)
+    assert a["on_orbit_mass_kg"] + 50.0 < c["on_orbit_mass_kg"] < a["on_orbit_mass_kg"] + 500.0
+    assert c.get("status", "ok") == "ok" and abs(c["altitude_error_m"]) < INSERTION_TOL["altitude_error_m"]
+
+
 def test_run_imu_errors():
     rng = np.random.default_rng(3)
     n = 5
