@@ -165,7 +165,7 @@ class AscentFlightSoftware:
         self.x_alpha = F.alpha_filter_init(self.c_alpha, np.zeros(n))
         self.wind = np.zeros((n, 3))
         self.dir_pitch = np.full(n, math.pi / 2)
-        self.dir_yaw = np.zeros(n)
+        self.dir_u = np.zeros((n, 3))
         self.dir_init = False
         self.delta_cmd = np.zeros((n, self.model.n_groups, 2))
         self.on_prev = None
@@ -241,20 +241,21 @@ class AscentFlightSoftware:
             w_diff = np.zeros((n, 3))
             wdot_pred = np.zeros((n, 3))
         self.x_rate, w_hat = F.rate_filter_step(self.c_rate, self.x_rate, w_diff, wdot_pred)
-        # acceleration direction (pitch/yaw angles of the velocity increments, yaw relative to the azimuth)
-        dvn = np.linalg.norm(nav.dv_N, axis=1)
-        p_raw, y_raw = F.accel_direction_angles(nav.dv_N)
-        y_raw = np.angle(np.exp(1j * (y_raw - self.az)))
+        # acceleration direction: low-pass of the unit vector of the velocity increments (NED), its elevation in
+        # the launch plane for the stored profile (``filters.direction_filter_step`` explains why not the angles)
         if not self.first:
             if not self.dir_init:
-                self.dir_pitch, self.dir_yaw, self.dir_init = p_raw.copy(), y_raw.copy(), True
+                dvn = np.linalg.norm(nav.dv_N, axis=1)
+                self.dir_u = nav.dv_N / np.where(dvn > 0, dvn, 1.0)[:, None]
+                self.dir_init = True
             else:
-                good = dvn > 0
-                self.dir_pitch = np.where(good, F.lowpass_step(self.c_dir, self.dir_pitch, p_raw), self.dir_pitch)
-                self.dir_yaw = np.where(good, F.lowpass_step(self.c_dir, self.dir_yaw, y_raw), self.dir_yaw)
+                self.dir_u = F.direction_filter_step(self.c_dir, self.dir_u, nav.dv_N)
+            self.dir_pitch = F.launch_plane_elevation(self.dir_u, self.az)
         e_acc = np.zeros(n)
         if self.guidance.shape == "accel" or self.guid.phase.max() >= PHASE_DONE:
-            U_A = F.unit_from_angles(self.dir_pitch, self.dir_yaw + self.az)
+            un = np.linalg.norm(self.dir_u, axis=1)
+            U_A = np.where((un > 0)[:, None], self.dir_u / np.where(un > 0, un, 1.0)[:, None],
+                           F.unit_from_angles(np.full(n, math.pi / 2), np.full(n, self.az)))
             prof = self.guidance.accel_profile
             pe = prof(t - self.t0) if prof is not None else 0.0
             U_E = F.unit_from_angles(np.full(n, pe), np.full(n, self.az))
@@ -371,7 +372,7 @@ class AscentFlightSoftware:
         S = np.zeros((n, FK.NS))
         S[:, 0:3] = self.nav.r
         S[:, 3:6] = self.nav.v
-        S[:, FK.IS["dir_p"]] = np.inf
+        S[:, FK.IS["dir_n"]] = np.inf
         S[:, FK.IS["phase"]] = 1.0
         S[:, FK.IS["t_kick0"]] = np.nan
         S[:, FK.IS["theta_hold"]] = np.nan

@@ -39,7 +39,7 @@ NP = len(_P_NAMES)
 
 _S_NAMES = ("rx", "ry", "rz", "vx", "vy", "vz",
             "c00", "c01", "c02", "c10", "c11", "c12", "c20", "c21", "c22", "has_prev",
-            "xr0", "xr1", "xr2", "xa0", "xa1", "spare", "wn", "we", "wd", "dir_p", "dir_y",
+            "xr0", "xr1", "xr2", "xa0", "xa1", "dir_d", "wn", "we", "wd", "dir_n", "dir_e",
             "phase", "t_kick0", "lim_started", "lr_active", "q_max", "theta_hold", "i0", "i1", "i2",
             "gam_prev", "alim_prev", "t_prev", "on_mask", "t_stage")
 IS = {n: i for i, n in enumerate(_S_NAMES)}
@@ -434,24 +434,31 @@ def frame(t, t0, dt, first, flag_acc, pe, ovr, q_BI, dv_I, delta_act, engine_on,
         s[17] = P[18] * s[17] + P[19] * wd1 + P[20] * wp1
         s[18] = P[18] * s[18] + P[19] * wd2 + P[20] * wp2
         wh0, wh1, wh2 = s[16], s[17], s[18]
-        # acceleration direction
+        # acceleration direction: low-pass of the unit vector of the increment (NED), filters.direction_filter_step
         dvn = math.sqrt(dN[0] * dN[0] + dN[1] * dN[1] + dN[2] * dN[2])
-        p_raw = math.atan2(-dN[2], math.hypot(dN[0], dN[1]))
-        dy_ = math.atan2(dN[1], dN[0]) - az
-        y_raw = math.atan2(math.sin(dy_), math.cos(dy_))
         if not first:
-            if s[25] > 1e30:          # not initialised yet (dir_p holds +inf until then)
-                s[25] = p_raw
-                s[26] = y_raw
+            dvs = dvn if dvn > 0 else 1.0
+            ux, uy, uz = dN[0] / dvs, dN[1] / dvs, dN[2] / dvs
+            if s[25] > 1e30:          # not initialised yet (dir_n holds +inf until then)
+                s[25] = ux
+                s[26] = uy
+                s[21] = uz
             elif dvn > 0:
-                s[25] = P[30] * s[25] + P[31] * p_raw
-                s[26] = P[30] * s[26] + P[31] * y_raw
-        dpitch = s[25] if s[25] < 1e30 else 0.5 * math.pi
+                s[25] = P[30] * s[25] + P[31] * ux
+                s[26] = P[30] * s[26] + P[31] * uy
+                s[21] = P[30] * s[21] + P[31] * uz
+        if s[25] < 1e30:
+            dpitch = math.atan2(-s[21], s[25] * caz + s[26] * saz)
+        else:
+            dpitch = 0.5 * math.pi
         e_acc = 0.0
         if flag_acc:
-            cp_ = math.cos(dpitch)
-            ya = s[26] + az if s[25] < 1e30 else az
-            UA0, UA1, UA2 = cp_ * math.cos(ya), cp_ * math.sin(ya), -math.sin(dpitch)
+            un_ = math.sqrt(s[25] * s[25] + s[26] * s[26] + s[21] * s[21]) if s[25] < 1e30 else 0.0
+            if un_ > 0:
+                UA0, UA1, UA2 = s[25] / un_, s[26] / un_, s[21] / un_
+            else:
+                cp_ = math.cos(0.5 * math.pi)
+                UA0, UA1, UA2 = cp_ * math.cos(az), cp_ * math.sin(az), -1.0
             ce_ = math.cos(pe)
             UE0, UE1, UE2 = ce_ * math.cos(az), ce_ * math.sin(az), -math.sin(pe)
             c0 = UA1 * UE2 - UA2 * UE1

@@ -283,6 +283,35 @@ def accel_direction_angles(dv_N: np.ndarray):
     return np.arctan2(-d, np.hypot(n, e)), np.arctan2(e, n)
 
 
+def direction_filter_step(c: LowPassCoeffs, u_f: np.ndarray, dv_N: np.ndarray) -> np.ndarray:
+    """One frame of the acceleration-direction filter: the first-order low-pass ``c`` applied per component to the
+    unit vector of the sensed increment ``dv_N`` (N,3) (any frame; NED here); returns the new state u_f (N,3),
+    not normalised (its direction is the estimate). Where ``|dv_N| = 0`` the state is held.
+
+    Why the unit vector and not its pitch and yaw angles (the form of eq. 3.12-3.16): near the vertical (the end
+    of the kick, and wherever the acceleration passes through the local vertical in the launch plane) the yaw
+    angle of the increment is undefined: its sensitivity to a cross-range error is 1/|horizontal part|, which
+    falls to a few cm/s per frame. IMU noise of 0.005 m/s per frame (or 0.01 m/s quantisation) then swings the
+    raw yaw by tens of degrees and across +-180 deg, an angle filter averages the wraps into a direction far out of
+    the launch plane, and the pitch-plane error of the steering law picks up several degrees of bias and noise
+    (measured: yaw estimate std 30-55 deg at 25-50 s after lift-off). The components of the unit vector are
+    smooth through the vertical and white noise on them stays white and small (0.005/|dv| ~ 0.2 deg per frame),
+    so the same 0.5 s filter attenuates it as designed. For a direction that changes slowly against tau the two
+    forms agree to second order in the change over tau.
+    """
+    n = np.linalg.norm(dv_N, axis=-1)
+    good = n > 0
+    unit = dv_N / np.where(good, n, 1.0)[..., None]
+    return np.where(good[..., None], c.a * u_f + c.b * unit, u_f)
+
+
+def launch_plane_elevation(u_N: np.ndarray, azimuth_rad: float) -> np.ndarray:
+    """Elevation [rad] of NED vectors (N,3) in the launch plane: ``atan2(-u_d, u_n cos az + u_e sin az)``, in
+    (-pi, pi] (above pi/2 the vector leans uprange). The stored acceleration-direction profile uses this angle,
+    so that ``unit_from_angles(p, az)`` recovers the in-plane direction on either side of the vertical."""
+    return np.arctan2(-u_N[..., 2], u_N[..., 0] * math.cos(azimuth_rad) + u_N[..., 1] * math.sin(azimuth_rad))
+
+
 def unit_from_angles(pitch, yaw) -> np.ndarray:
     """Unit vector in NED from elevation ``pitch`` and azimuth ``yaw`` [rad] (eq. 3.15-3.16)."""
     cp = np.cos(pitch)
