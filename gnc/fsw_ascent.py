@@ -10,7 +10,8 @@ Order of evaluation in one 0.1 s frame (each step needs the ones before it):
 4. air data: aerodynamic alpha, wind-corrected dynamic pressure and Mach, horizontal wind (``airdata``);
 5. estimators: angle of attack (second-order complementary), wind (first-order low-pass), angular rate
    (first-order complementary on attitude differences and predicted angular acceleration), acceleration direction
-   (first-order low-pass of the pitch and yaw angles of the velocity increments) (``filters``);
+   (first-order low-pass of the unit vector of the velocity increments, not of its angles: the yaw angle is
+   undefined near the vertical; ``filters.direction_filter_step``) (``filters``);
 6. guidance: phase logic, kick, steering with Q-alpha load relief (``gnc.guidance.atmospheric``);
 7. control: PI attitude loop, rate loop scheduled on K_v, trim, allocation, anti-windup (``gnc.control``).
 
@@ -330,7 +331,7 @@ class AscentFlightSoftware:
                     T_kick=gc.T_kick, shape=FK.SHAPES[gc.shape], alpha1=gc.alpha_1, alpha2=gc.alpha_2,
                     qa_lim=gc.qalpha_limit, alpha_max=gc.alpha_max, t_end=gc.t_end_s, q_end=gc.q_end_pa,
                     thrust_ref=1.0 if self.attitude_reference == "thrust" else 0.0, acc_gain=gc.accel_gain,
-                    stage_hold=est.staging_hold_s, p4_thrust=1.0 if self.phase4_pointing == "thrust" else 0.0,
+                    stage_hold=est.staging_hold_s, ff_tau=gc.alim_rate_tau_s, p4_thrust=1.0 if self.phase4_pointing == "thrust" else 0.0,
                     sep_t0=gc.sep_window_s[0] if gc.sep_window_s else math.inf,
                     sep_t1=gc.sep_window_s[1] if gc.sep_window_s else -math.inf, alpha_sep=gc.alpha_sep,
                     pt_t0=self.separation_pretrim[0] if self.separation_pretrim else math.inf,

@@ -33,7 +33,7 @@ _P_NAMES = ("a", "e2", "f", "mu", "j2", "omega", "caz", "saz", "az", "alt0", "dt
             "h_rise", "th0", "thf", "T_kick", "shape", "alpha1", "alpha2", "qa_lim", "alpha_max", "t_end", "q_end",
             "Kn0", "Kn1", "Kn2", "Kp0", "Kp1", "Kp2", "Ki0", "Ki1", "Ki2", "wm0", "wm1", "wm2", "thrust_ref",
             "acc_gain", "sep_t0", "sep_t1", "alpha_sep", "pt_t0", "pt_ramp", "pt_g", "pt_dpost",
-            "stage_hold", "p4_thrust")
+            "stage_hold", "p4_thrust", "ff_tau")
 IP = {n: i for i, n in enumerate(_P_NAMES)}
 NP = len(_P_NAMES)
 
@@ -41,7 +41,7 @@ _S_NAMES = ("rx", "ry", "rz", "vx", "vy", "vz",
             "c00", "c01", "c02", "c10", "c11", "c12", "c20", "c21", "c22", "has_prev",
             "xr0", "xr1", "xr2", "xa0", "xa1", "dir_d", "wn", "we", "wd", "dir_n", "dir_e",
             "phase", "t_kick0", "lim_started", "lr_active", "q_max", "theta_hold", "i0", "i1", "i2",
-            "gam_prev", "alim_prev", "t_prev", "on_mask", "t_stage")
+            "gam_prev", "alim_x", "t_prev", "on_mask", "t_stage")
 IS = {n: i for i, n in enumerate(_S_NAMES)}
 NS = len(_S_NAMES)
 
@@ -535,13 +535,17 @@ def frame(t, t0, dt, first, flag_acc, pe, ovr, q_BI, dv_I, delta_act, engine_on,
         dtg = ts - s[38] if s[38] == s[38] else 0.0
         if s[36] == s[36] and dtg > 0:
             ff = (gam - s[36]) / dtg
+            # band-limited derivative of alpha_lim (guidance.atmospheric.alpha_limit_rate)
+            af = math.exp(-dtg / P[68]) if P[68] > 0 else 0.0
             if active and lr_prev:
-                ff += _sign(alpha_hat) * (a_lim - s[37]) / dtg
+                ff += _sign(alpha_hat) * ((1.0 - af) / dtg * (a_lim - s[37]))
             if steer:
                 w_ff = ff
+            s[37] = af * s[37] + (1.0 - af) * a_lim
+        else:
+            s[37] = a_lim
         s[38] = ts
         s[36] = gam
-        s[37] = a_lim
         events[i, 0] = ev0
         events[i, 1] = ev1
         events[i, 2] = ev2

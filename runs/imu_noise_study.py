@@ -15,7 +15,9 @@ over ``--seeds`` seeds per noisy case, and reports per flight: insertion errors 
 less than one second of core flow is left), peak true Q-alpha over phases 1-3 / limit, and in phase 3 the RMS and
 peak of the commanded gimbal rate (pitch, per frame difference of the commands) and the chatter of the
 commanded attitude over the load-relief span (2 s after the start of phase 3 to 8 s before booster separation) (RMS of the frame-to-frame change of ``theta_hat + e_pitch`` minus its 1 s running mean,
-deg/s) plus the number of load-relief switches. Writes ``summary.json`` and PNG time histories of phase 3 (ideal
+deg/s) plus the number of load-relief switches, and the navigation error at cutoff (truth minus the strapdown
+state: radius and speed; with white dv noise it is a random walk the guidance cannot see, and it dominates the
+insertion errors). Writes ``summary.json`` and PNG time histories of phase 3 (ideal
 vs the first seed of each noisy case). The last line printed is a JSON object of the per-case worst values.
 """
 
@@ -42,6 +44,9 @@ CASES = {
     "quant": IMUErrors(dv_quantum_m_s=0.01),
     "all": IMUErrors(dv_noise_m_s=0.005, dv_quantum_m_s=0.01, gyro_noise_rad=1e-5),
 }
+
+LABELS = {"ideal": "ideal IMU", "dv_noise": "dv noise 0.005 m/s per frame", "quant": "dv quantum 0.01 m/s",
+          "all": "dv noise 0.005 m/s + quantum 0.01 m/s + gyro noise 1e-5 rad"}
 
 # issue-5 insertion tolerances (tests/test_ascent.py)
 TOL = {"altitude_error_m": 100.0, "speed_error_m_s": 0.3, "flight_path_angle_error_deg": 0.01,
@@ -133,7 +138,19 @@ def metrics(b, res, rec) -> dict:
     hp = d_th - np.convolve(d_th, np.ones(k) / k, mode="same")
     mth = m3r[1:] & m3r[:-1]
     lr = res["load_relief"][0][ph == 3]
+    # navigation error at the end of the run (truth minus the flight software's strapdown state, same instant):
+    # pure inertial navigation integrates the white dv noise into a velocity random walk (0.005 m/s sqrt(frames))
+    # and a position error growing with t^1.5; guidance cannot see it, so it appears in the insertion errors
+    x = res.final_x[0]
+    atm_fsw = b._fsw.atm
+    if getattr(atm_fsw, "backend", "numba") == "numba":
+        r_nav, v_nav = atm_fsw._S[0, 0:3], atm_fsw._S[0, 3:6]
+    else:
+        r_nav, v_nav = atm_fsw.nav.r[0], atm_fsw.nav.v[0]
+    nav_dr = float(np.linalg.norm(x[0:3]) - np.linalg.norm(r_nav))
+    nav_dv = float(np.linalg.norm(x[3:6]) - np.linalg.norm(v_nav))
     return {
+        "nav_radius_error_m": nav_dr, "nav_speed_error_m_s": nav_dv,
         "peak_qalpha_over_limit": float(np.nanmax(qa[atm]) / b.qa_lim),
         "core_prop_left_kg": prop_left,
         "peg_propellant_exhausted": bool(prop_left < flow * 1.0),
@@ -153,6 +170,7 @@ def brief(s: dict) -> dict:
     ins = s["insertion"] or {}
     out = {k: ins.get(k) for k in TOL}
     out.update({k: s[k] for k in ("on_orbit_mass_kg", "peak_qalpha_over_limit", "core_prop_left_kg",
+                                  "nav_radius_error_m", "nav_speed_error_m_s",
                                   "peg_propellant_exhausted", "gimbal_rate_cmd_rms_deg_s",
                                   "gimbal_rate_cmd_peak_deg_s", "attitude_cmd_chatter_rms_deg_s",
                                   "load_relief_switches", "status")})
@@ -162,7 +180,7 @@ def brief(s: dict) -> dict:
 
 def plot_case(out: Path, name: str, ideal, noisy):
     from .plots import grid, save
-    fig, ax = grid(4, ncols=1, title=f"Phase 3, ideal IMU vs {name} ({CASES[name]})", size=(10, 2.6))
+    fig, ax = grid(4, ncols=1, title=f"Phase 3: ideal IMU vs {LABELS[name]} (seed 0)", size=(10, 2.6))
     for label, (res, s, rec), lw in (("ideal", ideal, 1.6), (name, noisy, 0.8)):
         t = res.t
         ph = res["phase"][0]
@@ -221,7 +239,8 @@ def main(argv=None) -> int:
                   f"prop left {b['core_prop_left_kg']:7.0f} kg  "
                   f"gimbal rate rms/peak {b['gimbal_rate_cmd_rms_deg_s']:.2f}/{b['gimbal_rate_cmd_peak_deg_s']:.2f} "
                   f"deg/s  att chatter {b['attitude_cmd_chatter_rms_deg_s']:.3f} deg/s  "
-                  f"LR switches {b['load_relief_switches']}  {'OK' if b['within_insertion_tolerance'] else 'MISS'}",
+                  f"LR switches {b['load_relief_switches']}  nav err at cutoff r {b['nav_radius_error_m']:6.1f} m "
+                  f"v {b['nav_speed_error_m_s']:6.3f} m/s  {'OK' if b['within_insertion_tolerance'] else 'MISS'}",
                   flush=True)
     pngs = []
     if "ideal" in first:

@@ -162,3 +162,30 @@ def test_bad_configuration_refused():
         G.AtmosphericGuidanceConfig(qalpha_limit=0.0)
     with pytest.raises(InputError):
         G.AccelDirectionProfile(np.array([0.0, 1.0]), np.array([0.0]))
+
+
+def test_alpha_limit_rate_band_limited_derivative():
+    """alpha_limit_rate: tau = 0 is the plain frame difference; a ramp is differentiated exactly after the
+    transient; white noise passes with the gain (1 - a)/dt sqrt(2/(1+a)) (analytic), 0.069 x the plain
+    difference's sqrt(2)/dt at tau = 1 s, dt = 0.1 s."""
+    dt = 0.1
+    x = np.array([0.2])
+    r, xn = G.alpha_limit_rate(x, np.array([0.25]), dt, 0.0)
+    assert r[0] == pytest.approx(0.5, rel=1e-12) and xn[0] == 0.25
+    slope = -0.003                       # rad/s, alpha_lim falling while Q rises
+    x = np.array([0.2])
+    for k in range(1, 200):
+        r, x = G.alpha_limit_rate(x, np.array([0.2 + slope * k * dt]), dt, 1.0)
+    assert r[0] == pytest.approx(slope, rel=1e-6)
+    rng = np.random.default_rng(1)
+    sig = 1e-3
+    u = sig * rng.standard_normal(200_000)
+    x = np.zeros(1)
+    out = np.empty_like(u)
+    for k, uk in enumerate(u):
+        r, x = G.alpha_limit_rate(x, np.array([uk]), dt, 1.0)
+        out[k] = r[0]
+    a = math.exp(-dt / 1.0)
+    expect = (1 - a) / dt * math.sqrt(2 / (1 + a)) * sig
+    assert np.std(out[100:]) == pytest.approx(expect, rel=0.02)
+    assert expect / (math.sqrt(2) / dt * sig) == pytest.approx(0.069, abs=0.001)

@@ -250,3 +250,52 @@ def test_bad_design_constants_refused():
         F.design_alpha_filter(2.0, 0.0)
     with pytest.raises(InputError):
         F.alpha_pair(2.0, 0.7, "cubic")
+
+
+def test_direction_filter_through_the_vertical_and_under_noise():
+    """The unit-vector direction filter: (1) a direction turning at a constant rate in the launch plane through
+    the vertical is tracked with the first-order lag tau*rate (analytic steady state of a ramp through
+    1/(tau s + 1), plus half a frame of ZOH) on both sides of 90 deg; (2) just past the vertical (3 deg uprange,
+    as after the kick) with white noise of 0.005 m/s per axis on increments of 2 m/s the elevation error stays
+    within 0.5 deg (3 sigma of the filtered noise is ~0.15 deg). The angle filter it replaces (pitch and yaw of
+    each increment, each low-passed) is off by degrees there (the flights with IMU noise lofted from it)."""
+    c = F.design_lowpass()
+    az = math.radians(190.0)
+    rate = math.radians(2.0)              # rad/s
+    u = np.zeros((1, 3))
+    first = True
+    els = []
+    for k in range(300):
+        el = math.radians(60.0) + rate * k * DT
+        dv = 2.0 * F.unit_from_angles(np.array([el]), np.array([az]))
+        u = dv / 2.0 if first else F.direction_filter_step(c, u, dv)
+        first = False
+        est = F.launch_plane_elevation(u, az)[0]
+        els.append((el, est))
+    lag = rate * DT * c.a / (1 - c.a)     # steady ramp lag of y[k] = a y[k-1] + (1-a) u[k] (~ rate (tau - dt/2))
+    for el, est in els[100:]:             # 20 tau after the start: steady ramp, from 80 to 120 deg
+        assert est == pytest.approx(el - lag, abs=1e-4)
+    assert els[100][0] < math.pi / 2 < els[-1][0]
+    # noise near the vertical
+    rng = np.random.default_rng(3)
+    el0 = math.radians(93.0)             # leaning 3 deg uprange: horizontal part 0.1 m/s, pointing back
+    true = 2.0 * F.unit_from_angles(np.array([el0]), np.array([az]))
+    n = 2000
+    u = true / 2.0
+    p_ang, y_ang = F.accel_direction_angles(true)
+    err, err_old = [], []
+    for k in range(n):
+        dv = true + 0.005 * rng.standard_normal((1, 3))
+        u = F.direction_filter_step(c, u, dv)
+        err.append(F.launch_plane_elevation(u, az)[0] - el0)
+        pr, yr = F.accel_direction_angles(dv)
+        p_ang = F.lowpass_step(c, p_ang, pr)
+        y_ang = F.lowpass_step(c, y_ang, np.angle(np.exp(1j * (yr - az))) + az)
+        err_old.append(F.launch_plane_elevation(F.unit_from_angles(p_ang, y_ang), az)[0] - el0)
+    err = np.abs(err[50:])
+    assert np.max(err) < math.radians(0.5)
+    # the old form: the yaw of the increments flips between +180 and -180 deg relative to the azimuth, its
+    # low-pass averages the flips into a direction out of the launch plane: in-plane elevation off by degrees
+    assert np.sqrt(np.mean(np.square(err_old[50:]))) > math.radians(1.0) > 5 * np.sqrt(np.mean(err**2))
+    # zero increment: state held
+    assert np.array_equal(F.direction_filter_step(c, u, np.zeros((1, 3))), u)

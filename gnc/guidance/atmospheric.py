@@ -76,6 +76,28 @@ def bucket_alpha(alpha_1: float, alpha_2: float, limiting_started):
     return np.where(limiting_started, alpha_2, alpha_1)
 
 
+def alpha_limit_rate(x, a_lim, dt: float, tau_s: float):
+    """Band-limited derivative of alpha_lim for the load-relief rate feed-forward: returns ``(rate, x_next)``.
+
+    ``D(s) = s/(tau s + 1)`` built on the ZOH discretisation of ``1/(tau s + 1)`` (``a = exp(-dt/tau)``, the
+    c2d result of ``gnc.navigation.filters.design_lowpass``): ``x`` is the low-passed alpha_lim of the frames
+    before, ``rate = (1 - a)/dt (a_lim - x)`` [rad/s] (scaled so that a ramp is differentiated without gain
+    error), then ``x <- a x + (1 - a) a_lim``. tau = 0 gives the plain difference ``(a_lim[k] - a_lim[k-1])/dt``.
+
+    Why: alpha_lim = QA_lim/Q_hat and Q_hat carries the noise of the air-data wind estimate (solved each frame
+    from the sensed normal acceleration); differenced over one 0.1 s frame that noise is amplified by
+    sqrt(2)/dt ~ 14 and went straight to the nozzles (with IMU noise of 0.005 m/s per frame the RMS commanded
+    gimbal rate over the load-relief span was 3 x that of an ideal IMU; 1.2 x with tau = 1 s). For white noise
+    of std sigma on alpha_lim the output std is ``(1 - a)/dt sqrt(2/(1 + a)) sigma`` against ``sqrt(2)/dt sigma``
+    for the plain difference: ``(1 - a)/sqrt(1 + a)`` = 0.069 times (tau = 1 s, dt = 0.1 s). alpha_lim itself
+    changes over tens of seconds, so the ~1 s lag costs nothing in a feed-forward whose only job is to remove the
+    PI's lag behind a ramp of the limit (a ramp is differentiated exactly once the transient has decayed).
+    """
+    a = math.exp(-dt / tau_s) if tau_s > 0 else 0.0
+    rate = (1.0 - a) / dt * (a_lim - x)
+    return rate, a * x + (1.0 - a) * a_lim
+
+
 @dataclass(frozen=True)
 class AccelDirectionProfile:
     """Stored phase-3 profile: elevation of the sensed acceleration above the local horizontal [rad] vs time [s]
@@ -117,6 +139,8 @@ class AtmosphericGuidanceConfig:
     mass) jump and the gimbals need ~0.8 s at their rate limit to reach the new trim; an aerodynamic moment at
     the same time exceeds the core's remaining authority (A.L.S.: 100 % wind, alpha 8.7 deg at Q = 15 kPa made
     the core tumble).
+    alim_rate_tau_s: time constant [s] of the band-limited derivative of alpha_lim that feeds the load-relief
+    rate feed-forward (:func:`alpha_limit_rate`; 0 = the plain frame difference).
     """
 
     h_rise_m: float = 400.0 * K.FT
@@ -134,6 +158,7 @@ class AtmosphericGuidanceConfig:
     accel_gain: float = 0.4
     sep_window_s: tuple = ()
     alpha_sep: float = 1.0 * K.DEG
+    alim_rate_tau_s: float = 1.0
 
     def __post_init__(self):
         check_range("guidance.h_rise_m", self.h_rise_m, 0.0, 5000.0)
@@ -151,6 +176,7 @@ class AtmosphericGuidanceConfig:
         check_range("guidance.t_end_s", self.t_end_s, 1.0, 1000.0)
         check_range("guidance.q_end_pa", self.q_end_pa, 0.0, 1e5)
         check_range("guidance.accel_gain", self.accel_gain, 0.0, 2.0, lo_open=True)
+        check_range("guidance.alim_rate_tau_s", self.alim_rate_tau_s, 0.0, 30.0)
 
 
 @dataclass
@@ -203,7 +229,7 @@ class AtmosphericGuidance:
         self.q_max = np.zeros(n)
         self.theta_hold = np.full(n, np.nan)
         self.gamma_prev = None
-        self.alim_prev = None
+        self.alim_x = None
         self.t_prev = None
         self.lr_prev = np.zeros(n, bool)
 
@@ -265,12 +291,15 @@ class AtmosphericGuidance:
         # the limit while load relief holds |alpha| = alpha_lim; without it the PI lags a falling alpha_lim
         # (Q rising) by ~0.4 deg, 5 % of Q-alpha
         dtg = t - self.t_prev if self.t_prev is not None else 0.0
+        # (alpha_lim's rate through a band-limited derivative, see alpha_limit_rate)
         if g.gamma is not None and self.gamma_prev is not None and dtg > 0:
             ff = (g.gamma - self.gamma_prev) / dtg
-            ff = ff + np.where(active & self.lr_prev, np.sign(g.alpha_hat) * (a_lim - self.alim_prev) / dtg, 0.0)
+            alim_rate, self.alim_x = alpha_limit_rate(self.alim_x, a_lim, dtg, c.alim_rate_tau_s)
+            ff = ff + np.where(active & self.lr_prev, np.sign(g.alpha_hat) * alim_rate, 0.0)
             w_ff = np.where(steer, ff, w_ff)
+        else:
+            self.alim_x = np.array(a_lim, float)
         self.t_prev = t
         self.gamma_prev = None if g.gamma is None else np.array(g.gamma, float)
-        self.alim_prev = a_lim
         self.lr_prev = active
         return GuidanceOutput(self.phase.copy(), theta_cmd, w_ff, e_pitch, active, a_lim, ev)

@@ -10,7 +10,8 @@ Chosen constants (the reasons are in the docstrings of the designs and in the RE
 
 * angular rate, first order: ``tau_w = 0.4 s``;
 * angle of attack, second order: ``omega_n = 2.0 rad/s``, ``zeta = 0.7``;
-* acceleration direction, first order on pitch and yaw angles: ``tau_a = 0.5 s``.
+* acceleration direction, first order on the components of the unit vector of the velocity increments (not on
+  its pitch and yaw angles, see ``direction_filter_step``): ``tau_a = 0.5 s``.
 """
 
 from __future__ import annotations
