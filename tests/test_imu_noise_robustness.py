@@ -7,9 +7,15 @@ inclination 0.01 deg), peak true Q-alpha over phases 1-3 <= 1.10 x limit, PEG cu
 (no exhaustion), and the phase-3 gimbal command does not chatter (RMS commanded gimbal rate over the load-relief
 span within 2 x that of the ideal IMU).
 
+The errors against the truth that remain are the pure-inertial navigation drift of the white dv noise (velocity
+random walk 0.005 m/s x sqrt(4,660 frames) = 0.34 m/s per axis; measured over 20 seeds: 1 sigma 65 m in altitude
+and 0.31 m/s in speed, so the issue-5 tolerances on the truth are about one sigma of the navigation error and
+seeds 0-4 happen to lie inside them; 12 of 20 seeds do). Guidance cannot see that drift; what it controls is the
+insertion relative to its navigated state, asserted here to 10 m and 0.05 m/s (measured <= 0.7 m, 0.03 m/s).
+
 Before the fix (acceleration direction filtered as pitch/yaw angles, whose yaw is undefined near the vertical)
-every one of these flights failed: speed errors of -17 to -2,200 m/s, PEG burning the core to depletion,
-Q-alpha up to 1.42 x limit, commanded gimbal rate RMS 3-7 x the ideal one.
+every one of these flights failed (checked): speed errors of -17 to -2,200 m/s, PEG burning the core to depletion
+(214-294 kg left of 16 t), Q-alpha up to 1.42 x limit, commanded gimbal rate RMS 8-22 x the ideal one.
 """
 
 import pytest
@@ -31,6 +37,9 @@ def _check(s, ideal):
     assert ins is not None, s["status"]
     for k, tol in S.TOL.items():
         assert abs(ins[k]) <= tol, (k, ins[k], tol)
+    # insertion relative to the navigated state (truth error minus navigation error at cutoff)
+    assert abs(ins["altitude_error_m"] - s["nav_radius_error_m"]) <= 10.0, (ins, s["nav_radius_error_m"])
+    assert abs(ins["speed_error_m_s"] - s["nav_speed_error_m_s"]) <= 0.05, (ins, s["nav_speed_error_m_s"])
     assert s["peak_qalpha_over_limit"] <= 1.10, s["peak_qalpha_over_limit"]
     assert not s["peg_propellant_exhausted"], s["core_prop_left_kg"]
     # the margin left is that of the ideal flight within 1 % of the core propellant flown by PEG
