@@ -132,6 +132,18 @@ def test_vehicle_dispersions_are_flown(flight):
     assert c.get("status", "ok") == "ok" and abs(c["altitude_error_m"]) < INSERTION_TOL["altitude_error_m"]
 
 
+def test_engines_burn_past_the_onboard_models_depletion_time(flight):
+    """A 0.5 % higher core Isp (mass flow 0.5 % lower, unknown to the flight software) leaves propellant in the
+    tank at the onboard model's depletion time. PEG plans the last phase from the sensed thrust, not the model's
+    end mass, so the burn goes on to the target: it meets issue 5's tolerances with propellant left, cutting off
+    later than the model's tank would allow (the nominal-Isp flight's margin is 0.2 s). Before, PEG declared the
+    target unreachable and cut at the model's depletion, about 1.5 s (70 m/s) short."""
+    base = {"wind.profile.model": "design_scaled", "wind.profile.design": "van69", "wind.profile.scale": 0.3}
+    nom, hi = flight([base, dict(base, **{"vehicle.engines.core.isp_scale": 1.005})], [0, 1])
+    assert hi.get("status", "ok") == "ok" and hi["insertion_ok"], {k: hi[k] for k in INSERTION_TOL}
+    assert hi["meco_s"] > nom["meco_s"] + 1.0 and hi["propellant_left_kg"] > 500.0
+
+
 def test_run_imu_errors():
     rng = np.random.default_rng(3)
     n = 5

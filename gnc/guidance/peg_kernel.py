@@ -205,13 +205,21 @@ def _burn_plan(dv, m, ph, a_sens, seg):
 
     Fills ``seg[k] = (T0, tb, tau, ve)`` for each burn segment used (T0 start time from now [s], tb duration,
     tau = m/mdot at segment start, ve exhaust velocity). a_sens > 0 replaces the model acceleration of the
-    current phase (tau = ve / a_sens). Returns (tgo, nseg, L, J, S, Q, reachable, ok); when the phases cannot
-    supply dv, all propellant is used (reachable False).
+    current phase (tau = ve / a_sens); in the LAST phase it also lifts the phase's end mass: the burn is planned
+    as long as dv needs, because the sensed thrust, not the onboard propellant model (nominal mass flow), tells
+    whether the engines still burn, and the real depletion ends the burn if it comes first (non-throttleable
+    engines, dispersed mass flow: the model's depletion time is not the tank's). Returns (tgo, nseg, L, J, S, Q,
+    reachable, ok); when the phases cannot supply dv, all propellant is used (reachable False).
     """
     i0 = _first_phase(m, ph)
+    nph = ph.shape[0]
+    if i0 < 0 and a_sens > 0.0:
+        # the onboard mass says the last phase is spent, but thrust is sensed: still in the last phase
+        for k in range(nph):
+            if ph[k, P_THRUST] > 0.0:
+                i0 = k
     if i0 < 0:
         return 0.0, 0, 0.0, 0.0, 0.0, 0.0, False, False
-    nph = ph.shape[0]
     mi = m
     lrem = dv
     T0 = 0.0
@@ -228,7 +236,7 @@ def _burn_plan(dv, m, ph, a_sens, seg):
         if i == i0 and a_sens > 0.0:
             tau = ve / a_sens
         last = (i + 1 >= nph) or (ph[i + 1, P_THRUST] <= 0.0)
-        if mend > 0.0:
+        if mend > 0.0 and not (last and i == i0 and a_sens > 0.0):
             tbmax = (mi - mend) / mdot
             if tbmax > tau * (1.0 - 1e-12):
                 tbmax = tau * (1.0 - 1e-12)
@@ -538,6 +546,16 @@ def _terminal_tgo(st, m, ph, a_sens, seg):
     if vrem <= 0.0:
         return 0.0, True
     tgo, nseg, L, J, S, Q, reachable, ok = _burn_plan(vrem, m, ph, a_sens, seg)
+    if (not ok or not reachable) and a_sens > 0.0:
+        # the onboard propellant model says the count-down cannot be met, but the engines burn (sensed
+        # acceleration) and the real tank is not the model's: the count-down goes on until it is met or the
+        # thrust vanishes; time to go from the rocket equation with tau = ve / a_sens
+        ve = 0.0
+        for k in range(ph.shape[0]):
+            if ph[k, P_THRUST] > 0.0:
+                ve = ph[k, P_VE]
+        if ve > 0.0:
+            return -(ve / a_sens) * math.expm1(-vrem / ve), True
     if not ok:
         return 0.0, False
     return tgo, reachable
@@ -765,7 +783,11 @@ def frame_batch(t, dt_frame, t_hold, fpu, r, v, m, a_sens, dvs, use_dvs, active,
                 dv_acc[i, 1] = 0.0
                 dv_acc[i, 2] = 0.0
             s = int(st[i, S_STATUS])
-            if s == ST_CUTOFF or (s == ST_TERMINAL and st[i, S_TCUT] <= t + dt_frame):
+            # an unreachable target burns to depletion: with the sensed acceleration available the predicted
+            # depletion time (from the onboard propellant model) is not a cut-off; the count-down or the real
+            # depletion ends the burn
+            if s == ST_CUTOFF or (s == ST_TERMINAL and st[i, S_TCUT] <= t + dt_frame
+                                  and (st[i, S_REACH] > 0.5 or not a_sens[i] > 0.0)):
                 cut[i] = True
         s = int(st[i, S_STATUS])
         if st[i, S_INIT] > 0.5 and s != ST_CUTOFF and not cut[i]:
