@@ -26,8 +26,8 @@ What each run's draws change (keys of ``vehicles/dispersions/default.toml``; abs
   ``cg_x_delta``, ``cg_z_delta`` (the dry structure moved), leaving with the element at jettison;
 * aerodynamics: ``vehicle.aero.CA_scale``, ``CN_scale`` (multipliers), ``xcp_delta`` (centre of pressure moved
   along the body axis, positive towards the nose);
-* sensors: IMU accelerometer bias, scale factor, platform misalignment, gyro bias (platform drift) and random
-  walks (``sensors.imu.*``), each run from its own generator seeded by ``sensors.noise_seed`` (``RunIMU``);
+* sensors: IMU accelerometer bias, scale factor, platform misalignment, gyro bias (platform drift), random
+  walks and the optional accelerometer pulse weight ``velocity_quantum`` (``sensors.imu.*``), each run from its own generator seeded by ``sensors.noise_seed`` (``RunIMU``);
 * initial conditions: ``initial.azimuth_delta`` and ``initial.attitude_error`` (yaw, pitch, roll) on the pad.
 
 Not dispersed: the propellant load (``propellant_scale``: the tanks are loaded to the top of their mass tables, so
@@ -50,6 +50,7 @@ import numpy as np
 
 from flightsim.constants import DEG, PSF_DEG
 from flightsim.fsw import FrameTruth, Measurements
+from flightsim.sensors import quantize_with_carry
 from numba import njit
 
 # issue 5's insertion tolerances (the Monte Carlo success criterion ``insertion_ok``)
@@ -93,12 +94,19 @@ class RunIMU:
 
     accel_bias (N,3) [m/s^2], accel_sf (N,3) [1], misalign (N,3) [rad] platform misalignment (small rotation,
     body axes), gyro_bias (N,3) [rad/s] (the platform drifts: attitude error grows as gyro_bias * t),
-    vrw [m/s/sqrt(s)] velocity random walk, arw [rad/sqrt(s)] angle random walk (platform), seeds (N,) ints.
+    vrw [m/s/sqrt(s)] velocity random walk, arw [rad/sqrt(s)] angle random walk (platform), seeds (N,) ints,
+    dv_quantum [m/s] accelerometer pulse weight (0: none; the counter carries its remainder, so the summed
+    increments never drift: ``flightsim.sensors.quantize_with_carry``).
     """
 
-    def __init__(self, accel_bias, accel_sf, misalign, gyro_bias, vrw: float, arw: float, seeds):
+    def __init__(self, accel_bias, accel_sf, misalign, gyro_bias, vrw: float, arw: float, seeds,
+                 dv_quantum: float = 0.0):
         self.ab, self.sf, self.mis, self.gb = (np.asarray(a, float) for a in (accel_bias, accel_sf, misalign, gyro_bias))
         self.vrw, self.arw = float(vrw), float(arw)
+        self.quantum = float(dv_quantum)
+        if not (self.quantum >= 0.0 and math.isfinite(self.quantum)):
+            from flightsim.errors import InputError
+            raise InputError("sensors.imu.velocity_quantum", self.quantum, "a pulse weight >= 0 m/s")
         self.seeds = [int(s) for s in seeds]
         self.n = len(self.seeds)
 
@@ -108,6 +116,7 @@ class RunIMU:
         self.rngs = [np.random.default_rng(s) for s in self.seeds]
         self._j = _BLOCK
         self.walk = np.zeros((n, 3))
+        self.carry = np.zeros((n, 3))
         self._noisy = self.vrw > 0 or self.arw > 0
 
     def _noise(self):
@@ -127,6 +136,8 @@ class RunIMU:
             dv = dv + w[:, 0:3] * (self.vrw * math.sqrt(dt))
             self.walk += w[:, 3:6] * (self.arw * math.sqrt(dt))
             att = att + self.walk
+        if self.quantum > 0.0:
+            dv, self.carry = quantize_with_carry(dv, self.carry, self.quantum)
         q = _rotate_small(np.ascontiguousarray(truth.q_BI), np.ascontiguousarray(att))
         dth = truth.dtheta_B + self.gb * dt
         return Measurements(truth.t, dt, q, dv, dth, truth.delta_actual.copy(), truth.engine_on.copy())
@@ -337,7 +348,8 @@ class AscentMC:
                       vec("sensors.imu.misalignment"), vec("sensors.imu.gyro_bias"),
                       float(_get(d0, "sensors.imu.velocity_random_walk", 0.0)),
                       float(_get(d0, "sensors.imu.angle_random_walk", 0.0)),
-                      [int(_get(d, "sensors.noise_seed", 0)) for d in draws])
+                      [int(_get(d, "sensors.noise_seed", 0)) for d in draws],
+                      float(_get(d0, "sensors.imu.velocity_quantum", 0.0)))
 
     def _metrics(self, c, res, j, draw, wind_peak, mean) -> dict:
         from runs.ascent import insertion_errors

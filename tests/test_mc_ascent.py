@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from flightsim.dispersions import load_spec
+from flightsim.errors import InputError
 from flightsim.fsw import FrameTruth
 from flightsim.sensors import _quat_small_rotation
 from flightsim.study import Study
@@ -176,3 +177,26 @@ def test_run_imu_errors():
         a, b = noisy.measure(truth), alone.measure(t1)
     assert np.array_equal(a.dv_sensed_I[2], b.dv_sensed_I[0]) and np.array_equal(a.q_BI[2], b.q_BI[0])
     assert not np.allclose(a.dv_sensed_I[2], (dv * (1 + sf) + ab * 0.1)[2], rtol=0, atol=1e-9)
+
+
+def test_run_imu_quantisation_counts_pulses_without_drift():
+    """velocity_quantum: every increment is a whole number of pulses and the running sum stays within half a
+    pulse of the true sum (the counter carries its remainder); a negative pulse weight is refused."""
+    rng = np.random.default_rng(5)
+    n, qv = 3, 0.01
+    q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+    imu = RunIMU(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)), 0.0, 0.0, range(n), qv)
+    imu.reset(n)
+    true_sum = np.zeros((n, 3))
+    meas_sum = np.zeros((n, 3))
+    for k in range(200):
+        dv = rng.normal(0.0, 0.05, (n, 3)) + 0.3
+        truth = FrameTruth(0.1 * k, 0.1, np.zeros((n, 3)), np.zeros((n, 3)), q, np.zeros((n, 3)), dv,
+                           np.zeros((n, 3)), np.zeros((n, 2, 2)), np.ones((n, 2), bool), np.zeros(n))
+        m = imu.measure(truth)
+        assert np.allclose(m.dv_sensed_I / qv, np.round(m.dv_sensed_I / qv), rtol=0, atol=1e-9)
+        true_sum += dv
+        meas_sum += m.dv_sensed_I
+        assert np.max(np.abs(meas_sum - true_sum)) <= 0.5 * qv + 1e-12
+    with pytest.raises(InputError, match="velocity_quantum"):
+        RunIMU(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), 0.0, 0.0, [0], -0.01)
