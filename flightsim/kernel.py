@@ -357,7 +357,9 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     qbar = 0.5 * rho * V * V
     mach = V / a_s if a_s > 0.0 else 0.0
     cross = math.sqrt(vb * vb + wb * wb)
-    alpha_t = math.atan2(cross, ub)
+    # total angle of attack: needed by the aerodynamics only (no air above the atmosphere's top, about two
+    # thirds of an ascent) and by the outputs
+    alpha_t = math.atan2(cross, ub) if (qbar > 0.0 or want_y) else 0.0
 
     # 4. aerodynamics
     Fx = 0.0
