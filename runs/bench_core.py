@@ -64,7 +64,7 @@ def main():
     simN.run(icN, 0.05)
     TN = 20.0
     wallsN = []
-    for _ in range(3):
+    for _ in range(5):      # median of 5: this shared 2-core machine varies by about 10 % from run to run
         resN = simN.run(icN, TN)
         wallsN.append(resN.wall_time_s)
     wN = float(np.median(wallsN))
