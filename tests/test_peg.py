@@ -408,3 +408,29 @@ def test_engine_out_with_new_phases_still_reaches_the_target():
     t_nom, y_nom, _ = fly(PEG(TARGET, [CORE]), 130.0, r0, v0, 500e3, [CORE])
     assert t > t_nom + 20.0                       # the burn is longer with two engines
     assert y[6] < y_nom[6]                        # and costs propellant (longer gravity loss)
+
+
+def test_sensed_thrust_lifts_the_last_phase_end_mass():
+    """With the thrust acceleration sensed, the last phase is planned as long as dv needs (the real depletion,
+    not the onboard model's end mass, ends it): tgo = tau (1 - exp(-dv/ve)) with tau = ve / a_sens. A first
+    phase (booster) stays capped at its end mass; without a_sens nothing changes."""
+    K_CORE = np.array([[CORE.thrust_N, CORE.ve_m_s, CORE.m_end_kg, 0.0]])
+    m, a = 130e3, 3 * 2.72e6 / 130e3
+    dv_big = CORE.ve_m_s * math.log(130e3 / 100e3) + 500.0       # 500 m/s more than the model's propellant gives
+    t0, _, _, _, _, r0, ok0, _ = K.burn_plan(dv_big, m, K_CORE)
+    assert ok0 and not r0 and t0 == pytest.approx(30e3 / CORE.mdot_kg_s, rel=1e-12)   # model: burn to its depletion
+    t1, L1, _, _, _, r1, ok1, _ = K.burn_plan(dv_big, m, K_CORE, a)
+    tau = CORE.ve_m_s / a
+    assert ok1 and r1 and L1 == pytest.approx(dv_big, rel=1e-12)
+    assert t1 == pytest.approx(-tau * math.expm1(-dv_big / CORE.ve_m_s), rel=1e-12)
+    # past the model's depletion (onboard mass at or below the end mass) the sensed thrust keeps the plan alive
+    t2, _, _, _, _, r2, ok2, _ = K.burn_plan(100.0, 100e3, K_CORE, a)
+    assert ok2 and r2 and t2 == pytest.approx(-tau * math.expm1(-100.0 / CORE.ve_m_s), rel=1e-12)
+    assert not K.burn_plan(100.0, 100e3, K_CORE)[6]                  # without it: no phase left (not ok)
+    # two phases, in the first (booster): both stay capped at their end masses (the sensed thrust is the current
+    # phase's, and the plan's last phase is planned from the model), so too much dv is still unreachable
+    K_TWO = np.array([[p.thrust_N, p.ve_m_s, p.m_end_kg, p.drop_kg] for p in TWO])
+    tgo, L, _, _, _, reach, ok, seg = K.burn_plan(20000.0, 900e3, K_TWO, 10 * 2.72e6 / 900e3)
+    assert ok and not reach and seg.shape[0] == 2
+    assert seg[0, 1] == pytest.approx(200e3 / TWO[0].mdot_kg_s, rel=1e-9)
+    assert seg[1, 1] == pytest.approx(560e3 / TWO[1].mdot_kg_s, rel=1e-9)
