@@ -27,7 +27,7 @@ def _label(name: str, units: dict, display=None) -> str:
     if display is not None:
         return f"{name} [{display[0]}]"
     for suffix, u in (("_kg", "kg"), ("_m_s", "m/s"), ("_Pa_rad", "Pa rad"), ("_Pa", "Pa"), ("_rad", "rad"),
-                      ("_deg", "deg"), ("_m", "m"), ("_s", "s"), ("_N", "N")):
+                      ("_deg", "deg"), ("_km", "km"), ("_m", "m"), ("_s", "s"), ("_N", "N")):
         if name.endswith(suffix):
             return f"{name} [{u}]"
     u = units.get(name)
@@ -36,7 +36,8 @@ def _label(name: str, units: dict, display=None) -> str:
 
 def _save(fig, path: Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
+    # leave room for a figure title above the panels (tight_layout ignores suptitle)
+    fig.tight_layout(rect=(0, 0, 1, 0.975) if fig._suptitle is not None else (0, 0, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
