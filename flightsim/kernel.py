@@ -122,20 +122,6 @@ def _find(bp, n, v):
     return lo
 
 
-@njit(**KJIT)
-def _find_row(bp, r, n, v):
-    """_find on row r of a 2-D breakpoint array (no array view is made: the hot path calls this per stage)."""
-    lo = 0
-    hi = n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if bp[r, mid] <= v:
-            lo = mid
-        else:
-            hi = mid
-    return lo
-
-
 @njit(**JIT)
 def _slope(bp, n, y, k):
     """Finite-difference slope at breakpoint k (central inside, one-sided at the ends)."""
@@ -300,14 +286,14 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         ia = na - 2
     fr = u - ia
     T_K = atm_tab[0, ia] + fr * (atm_tab[0, ia + 1] - atm_tab[0, ia])
-    a_s = atm_tab[3, ia] + fr * (atm_tab[3, ia + 1] - atm_tab[3, ia])
+    a_s = atm_tab[1, ia] + fr * (atm_tab[1, ia + 1] - atm_tab[1, ia])
     if above:
         p_a = 0.0              # the thesis' convention: no air above the model top
         rho = 0.0
     else:
-        # log-linear: p = p_i exp(fr (ln p_i+1 - ln p_i)); rows 4-7 hold p_i, the log step, rho_i, its log step
-        p_a = atm_tab[4, ia] * _exp_small(fr * atm_tab[5, ia])
-        rho = atm_tab[6, ia] * _exp_small(fr * atm_tab[7, ia])
+        # log-linear: p = p_i exp(fr (ln p_i+1 - ln p_i)); rows 2-5 hold p_i, its log step, rho_i, its log step
+        p_a = atm_tab[2, ia] * _exp_small(fr * atm_tab[3, ia])
+        rho = atm_tab[4, ia] * _exp_small(fr * atm_tab[5, ia])
 
     # wind (NED, Earth-relative; piecewise linear in altitude, held below the first point, zero above the top)
     wN = 0.0
@@ -399,8 +385,8 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
             CD = interp1(ae_mach[cfg], nM, ae_cd[cfg], Mc, True) * pm[2]
         else:
             # bilinear: one index search and one set of weights for the three tables of the same grid
-            im = _find_row(ae_mach, cfg, nM, Mc)
-            ja = _find_row(ae_alpha, cfg, nA, Ac)
+            im = _find(ae_mach[cfg], nM, Mc)
+            ja = _find(ae_alpha[cfg], nA, Ac)
             sx = (Mc - ae_mach[cfg, im]) / (ae_mach[cfg, im + 1] - ae_mach[cfg, im])
             sy = (Ac - ae_alpha[cfg, ja]) / (ae_alpha[cfg, ja + 1] - ae_alpha[cfg, ja])
             w00 = (1.0 - sx) * (1.0 - sy)
@@ -624,13 +610,10 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
     di = disc[i]
     k1 = sc[0]
     k2 = sc[1]
-    k3 = sc[2]
-    k4 = sc[3]
-    xt = sc[4]
-    work = sc[5]
-    ydummy = sc[6]
+    xt = sc[2]
+    work = sc[3]
+    ydummy = sc[4]
     iP = 13
-    maxev = ev.shape[1]
     # per-trajectory views made once per call, not once per step
     uc = ucmd[i]
     pmi = pm[i]
@@ -678,7 +661,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                     g_cut = g
                     e_dep = -1
         h1 = tau if tau < dt else dt
-        code = _rk4(t, h1, xi, k1, k2, k3, k4, xt, di, uc, pmi, mp_bp, mp_rows, mp_n,
+        code = _rk4(t, h1, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n,
                     eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne, wn, gu,
                     gust_s, earth_p, nE, nG, work, ydummy)
         if code == 4:
@@ -694,7 +677,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
             elif e_dep >= 0:
                 xi[iP + e_dep] = 0.0
             _step_events(xi, di, i, kn, ev, ev_n, mp_bp, mp_rows, mp_n, el_i, eg_i, nE, nG, dt, work, pmi)
-            code = _rk4(t + h1, dt - h1, xi, k1, k2, k3, k4, xt, di, uc, pmi, mp_bp, mp_rows,
+            code = _rk4(t + h1, dt - h1, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows,
                         mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne,
                         wn, gu, gust_s, earth_p, nE, nG, work, ydummy)
             if code == 4:
@@ -737,14 +720,13 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
 
 
 @njit(**KJIT)
-def _rk4(t, h, xi, k1, k2, k3, k4, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f,
+def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f,
          ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE,
          nG, work, yd):
     """One classical RK4 step of length h in place; returns 4 (table out of range), -1 (clamped) or 0.
 
     The four stages run in one loop around a single (inlined) derivative call: k1 holds the stage derivative, k2
-    the weighted sum k1 + 2 k2 + 2 k3 + k4 (accumulated in that order, as the textbook formula evaluates it);
-    k3 and k4 are unused scratch.
+    the weighted sum k1 + 2 k2 + 2 k3 + k4 of the textbook formula (accumulated in that order); xt the stage state.
     """
     nx = xi.shape[0]
     om = earth_p[4]
@@ -869,7 +851,7 @@ def _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc, pmi):
             p = 0.0
         if p > mp_bp[e, n - 1]:
             p = mp_bp[e, n - 1]
-        i = _find_row(mp_bp, e, n, p)
+        i = _find(mp_bp[e], n, p)
         s = (p - mp_bp[e, i]) / (mp_bp[e, i + 1] - mp_bp[e, i])
         for k in range(10):
             acc[k] += mp_rows[e, i, k] + s * (mp_rows[e, i + 1, k] - mp_rows[e, i, k])
@@ -909,8 +891,9 @@ def _jettison(xi, di, e, mp_bp, mp_rows, mp_n, nE, nG, el_i, acc, pmi):
 # ----------------------------------------------------------------------------- batch drivers
 @njit(**JIT)
 def _scratch(x, ae_mach):
-    """Scratch rows for advance_one: k1, k2, k3, k4, the stage state, the derivative's work array, a dummy output."""
-    return np.empty((7, max(x.shape[1], 23 + ae_mach.shape[1])))
+    """Scratch rows for advance_one: stage derivative, weighted sum, stage state, the derivative's work array,
+    a dummy output."""
+    return np.empty((5, max(x.shape[1], 23 + ae_mach.shape[1])))
 
 
 @njit(**JIT)

@@ -244,17 +244,20 @@ def _pack_vehicle(v: VehicleModel):
                 ae_alpha=ae_alpha, ae_tab=ae_tab, ae_cd=ae_cd, ae_s=ae_s, ae_n=ae_n, nE=E, nG=G)
 
 
+def _log_steps(v):
+    """ln v_i+1 - ln v_i per node (0 at the last)."""
+    return np.append(np.diff(np.log(v)), 0.0)
+
+
 def _pack_atmosphere(atm):
     tab = atm.table()
     T = np.asarray(tab.T, float)
     n = T.size
-    lp = np.log(np.maximum(np.asarray(tab.p, float), 1e-300))
-    lr = np.log(np.maximum(np.asarray(tab.rho, float), 1e-300))
-    # rows: T, ln p, ln rho, a, then for the kernel's log-linear interpolation p_i, ln p_i+1 - ln p_i, rho_i, and
-    # ln rho_i+1 - ln rho_i (last node: step 0)
-    step = lambda v: np.append(np.diff(v), 0.0)   # noqa: E731
-    atm_tab = np.ascontiguousarray(np.vstack([T, lp, lr, np.asarray(tab.a, float), np.exp(lp), step(lp), np.exp(lr),
-                                              step(lr)]))
+    p = np.maximum(np.asarray(tab.p, float), 1e-300)
+    rho = np.maximum(np.asarray(tab.rho, float), 1e-300)
+    # rows: T, a, and for the kernel's log-linear interpolation p_i, ln p_i+1 - ln p_i, rho_i, ln rho_i+1 - ln rho_i
+    # (last node: step 0)
+    atm_tab = np.ascontiguousarray(np.vstack([T, np.asarray(tab.a, float), p, _log_steps(p), rho, _log_steps(rho)]))
     inv_r0 = 0.0 if not np.isfinite(tab.r0_m) else 1.0 / tab.r0_m
     x_top = tab.h_top_m * 1.0 / (1.0 + tab.h_top_m * inv_r0)
     atm_s = np.array([tab.h0_m, tab.dh_m, x_top, float(n), inv_r0])

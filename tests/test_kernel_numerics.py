@@ -30,15 +30,18 @@ def test_cos_sin_small_equal_cos_sin():
 
 
 def test_packed_atmosphere_rows_reproduce_the_log_table():
-    atm_s, tab = _pack_atmosphere(US76())
-    assert tab.shape[0] == 8
-    assert np.allclose(tab[4], np.exp(tab[1]), rtol=1e-15)
-    assert np.allclose(tab[6], np.exp(tab[2]), rtol=1e-15)
-    assert np.array_equal(tab[5, :-1], np.diff(tab[1])) and tab[5, -1] == 0.0
-    # the kernel's p_i exp(fr dlp) equals exp(ln p_i + fr dlp) of the original interpolation
+    atm = US76()
+    atm_s, tab = _pack_atmosphere(atm)
+    t = atm.table()
+    assert tab.shape[0] == 6
+    assert np.array_equal(tab[0], t.T) and np.array_equal(tab[1], t.a)
+    assert np.array_equal(tab[2], t.p) and np.array_equal(tab[4], t.rho)
+    lp = np.log(t.p)
+    assert np.allclose(tab[3, :-1], np.diff(lp), rtol=0, atol=1e-15) and tab[3, -1] == 0.0
+    # the kernel's p_i exp(fr dlp) equals exp(ln p_i + fr dlp) of log-linear interpolation
     i, fr = 4000, 0.37
-    p_kernel = tab[4, i] * K._exp_small.py_func(fr * tab[5, i])
-    assert p_kernel == pytest.approx(math.exp(tab[1, i] + fr * (tab[1, i + 1] - tab[1, i])), rel=1e-15)
+    p_kernel = tab[2, i] * K._exp_small.py_func(fr * tab[3, i])
+    assert p_kernel == pytest.approx(math.exp(lp[i] + fr * (lp[i + 1] - lp[i])), rel=1e-15)
 
 
 @pytest.mark.parametrize("z", [6356752.314245, -6356752.314245, 6356752.314245 + 4.0e5])
@@ -58,4 +61,4 @@ def test_geodetic_against_the_forward_formula_to_a_micrometre():
             p, z = (N + h) * math.cos(lat), (N * (1.0 - e2) + h) * math.sin(lat)
             sl, cl, _, _, hh = F.geodetic_from_ecef_s(p * 0.8, p * 0.6, z, WGS84_A, WGS84_F)
             worst = max(worst, abs(hh - h), abs(math.atan2(sl, cl) - lat) * WGS84_A)
-    assert worst < 1e-6
+    assert worst < 1e-7
