@@ -25,7 +25,6 @@ from .fsw_ascent import AscentFlightSoftware
 from .guidance.atmospheric import PHASE_DONE
 from .guidance.peg import PEG, BurnPhase, PegSettings, PegStatus, PegTarget, plane_normal_through
 from .guidance.peg_frame import PegFrameDriver
-from .guidance.peg_kernel import S_REACH as _S_REACH
 
 
 class PegPhase4:
@@ -133,8 +132,7 @@ class PegPhase4:
         # latch the cutoff time (see _latch_cutoff); t_go and status telemetry (NaN / -1 outside PEG)
         self.n_pending = _latch_cutoff(t, self.dt_frame, self.nav_age_s > 0, active, fs.cutoff_now, fs.t_cutoff,
                                        fs.t_go, fs.status, self.cutoff_time_s, self.t_go, self.status,
-                                       self.peg._st[:, _S_REACH], self._asens if a_sens is not None else None,
-                                       self._burning)
+                                       self._asens, a_sens is not None, self._burning)
         return fs.u_I, self._on
 
 
@@ -214,35 +212,23 @@ def _sensed_accel(dv, dt_frame, ve, lead_s, active, out):
                 out[i] = ve / tau
 
 
+@njit(cache=True)
 def _latch_cutoff(t, dt_frame, aged, active, cutoff_now, t_cut_pred, t_go_in, status_in, cutoff_time, t_go, status,
-                  reach, a_sens, burning):
+                  a_sens, use, burning):
     """Latch PEG's predicted cutoff time into cutoff_time (N,) (NaN until latched, never earlier than t) when
     the frame driver latches it, or -- with an aged navigation state (``aged``) -- as soon as it falls inside
     the next frame (the driver looks one frame ahead of the state time only, so it would be a frame late).
 
-    With the sensed acceleration (a_sens (N,), None: not used) an unreachable target (reach (N,) 0) is flown to
-    the real depletion: its predicted cut-off (the onboard propellant model's depletion) is not latched early,
-    and a run whose sensed thrust vanishes (burning (N,) bool: thrust in the previous frame, updated here) gets
-    its cut-off at t. Also writes the telemetry t_go (NaN outside PEG) and status (-1 outside PEG). Returns the
-    number of runs with a latched cutoff."""
-    if a_sens is None:
-        a_sens = np.full(cutoff_time.shape[0], -1.0)
-        use = False
-    else:
-        use = True
-    return _latch_kernel(t, dt_frame, aged, active, cutoff_now, t_cut_pred, t_go_in, status_in, cutoff_time, t_go,
-                         status, reach, a_sens, use, burning)
-
-
-@njit(cache=True)
-def _latch_kernel(t, dt_frame, aged, active, cutoff_now, t_cut_pred, t_go_in, status_in, cutoff_time, t_go, status,
-                  reach, a_sens, use, burning):
+    With the sensed acceleration in use (``use``; a_sens (N,) [m/s^2]), a run whose sensed thrust vanishes
+    (burning (N,) bool: thrust in the previous frame, updated here) gets its cut-off at t: the real tank ran dry
+    before PEG's target (PEG plans the last phase from the sensed thrust, not from the onboard propellant model).
+    Also writes the telemetry t_go (NaN outside PEG) and status (-1 outside PEG). Returns the number of runs with
+    a latched cutoff."""
     n_pending = 0
     for i in range(cutoff_time.shape[0]):
         tc = t_cut_pred[i]
         if math.isnan(cutoff_time[i]):
-            to_depletion = use and reach[i] < 0.5 and a_sens[i] > 0.0
-            if cutoff_now[i] or (aged and active[i] and tc <= t + dt_frame and tc > 0.0 and not to_depletion):
+            if cutoff_now[i] or (aged and active[i] and tc <= t + dt_frame and tc > 0.0):
                 cutoff_time[i] = tc if (tc > t or math.isnan(tc)) else t
             elif use and active[i] and burning[i] and not a_sens[i] > 0.0:
                 cutoff_time[i] = t          # engines out (propellant depleted): the burn has ended

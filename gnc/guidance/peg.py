@@ -347,6 +347,14 @@ class PEG:
         also books gravity-model errors such as J2 as thrust). The terminal count-down always uses the
         navigated velocity (the quantity to be met).
         """
+        r, v, m, act, asens, dvs, use_dvs = self._inputs(r_I, v_I, mass, active, a_sensed, dv_sensed_I)
+        # rows with non-finite inputs are not updated and get status FAILED inside the kernel
+        _k.update_batch(float(t), r, v, m, asens, dvs, use_dvs, act, self._tgt, self._ph, self._st, self._cfg)
+        return self.output()
+
+    def _inputs(self, r_I, v_I, mass, active, a_sensed, dv_sensed_I):
+        """The update inputs as checked (N, ...) float rows, with the defaults for the optional ones:
+        (r, v, m, active, a_sensed, dv_sensed, use_dv_sensed)."""
         n = self.n
         r = _as_rows(r_I, (n, 3), "r_I")
         v = _as_rows(v_I, (n, 3), "v_I")
@@ -354,12 +362,8 @@ class PEG:
         act = self._active if active is None else _as_rows(active, (n,), "active", bool)
         asens = self._asens if a_sensed is None else _as_rows(a_sensed, (n,), "a_sensed")
         if dv_sensed_I is None:
-            dvs, use_dvs = self._zero3, False
-        else:
-            dvs, use_dvs = _as_rows(dv_sensed_I, (n, 3), "dv_sensed_I"), True
-        # rows with non-finite inputs are not updated and get status FAILED inside the kernel
-        _k.update_batch(float(t), r, v, m, asens, dvs, use_dvs, act, self._tgt, self._ph, self._st, self._cfg)
-        return self.output()
+            return r, v, m, act, asens, self._zero3, False
+        return r, v, m, act, asens, _as_rows(dv_sensed_I, (n, 3), "dv_sensed_I"), True
 
     def direction(self, t: float) -> np.ndarray:
         """Commanded unit thrust direction (N,3) at time t from the stored steering laws (cheap; call it in

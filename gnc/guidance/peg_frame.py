@@ -25,7 +25,7 @@ import numpy as np
 
 from flightsim.errors import InputError, check_positive, check_range
 from gnc.guidance import peg_kernel as _k
-from gnc.guidance.peg import PEG, _as_rows
+from gnc.guidance.peg import PEG
 
 __all__ = ["FrameSteering", "PegFrameDriver"]
 
@@ -77,7 +77,6 @@ class PegFrameDriver:
         self._dv_acc = np.zeros((self.n, 3))
         self._cut = np.zeros(self.n, dtype=bool)
         self._updated = np.zeros(self.n, dtype=bool)
-        self._all = np.ones(self.n, dtype=bool)
 
     def step(self, t: float, r_I, v_I, mass, active=None, dv_sensed_I=None, a_sensed=None) -> FrameSteering:
         """One flight-software frame at time t [s].
@@ -89,15 +88,7 @@ class PegFrameDriver:
         """
         n = self.n
         peg = self.peg
-        r = _as_rows(r_I, (n, 3), "r_I")
-        v = _as_rows(v_I, (n, 3), "v_I")
-        m = _as_rows(mass, (n,), "mass")
-        act = self._all if active is None else _as_rows(active, (n,), "active", bool)
-        asens = peg._asens if a_sensed is None else _as_rows(a_sensed, (n,), "a_sensed")
-        if dv_sensed_I is None:
-            dvs, use_dvs = peg._zero3, False
-        else:
-            dvs, use_dvs = _as_rows(dv_sensed_I, (n, 3), "dv_sensed_I"), True
+        r, v, m, act, asens, dvs, use_dvs = peg._inputs(r_I, v_I, mass, active, a_sensed, dv_sensed_I)
         u = np.empty((n, 3))
         _k.frame_batch(float(t), self.dt_frame, self._t_hold, self.frames_per_update, r, v, m, asens, dvs, use_dvs, act,
                        self._count, self._dv_acc, self._cut, self._updated, peg._tgt, peg._ph, peg._st,

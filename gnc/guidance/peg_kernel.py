@@ -233,10 +233,11 @@ def _burn_plan(dv, m, ph, a_sens, seg):
         mend = ph[i, P_MEND]
         mdot = thrust / ve
         tau = mi / mdot
-        if i == i0 and a_sens > 0.0:
+        sensed = i == i0 and a_sens > 0.0
+        if sensed:
             tau = ve / a_sens
         last = (i + 1 >= nph) or (ph[i + 1, P_THRUST] <= 0.0)
-        if mend > 0.0 and not (last and i == i0 and a_sens > 0.0):
+        if mend > 0.0 and not (last and sensed):
             tbmax = (mi - mend) / mdot
             if tbmax > tau * (1.0 - 1e-12):
                 tbmax = tau * (1.0 - 1e-12)
@@ -244,25 +245,17 @@ def _burn_plan(dv, m, ph, a_sens, seg):
         else:
             tbmax = math.inf
             lmax = math.inf
-        if lrem <= lmax:
-            tb = -tau * math.expm1(-lrem / ve)
-            seg[nseg, 0] = T0
-            seg[nseg, 1] = tb
-            seg[nseg, 2] = tau
-            seg[nseg, 3] = ve
-            nseg += 1
-            T0 += tb
-            reachable = True
-            break
+        reachable = lrem <= lmax
+        tb = -tau * math.expm1(-lrem / ve) if reachable else tbmax
         seg[nseg, 0] = T0
-        seg[nseg, 1] = tbmax
+        seg[nseg, 1] = tb
         seg[nseg, 2] = tau
         seg[nseg, 3] = ve
         nseg += 1
-        T0 += tbmax
-        lrem -= lmax
-        if last:
+        T0 += tb
+        if reachable or last:
             break
+        lrem -= lmax
         mi = mend - ph[i, P_DROP]
         if not (mi > 0.0):
             break
@@ -546,16 +539,6 @@ def _terminal_tgo(st, m, ph, a_sens, seg):
     if vrem <= 0.0:
         return 0.0, True
     tgo, nseg, L, J, S, Q, reachable, ok = _burn_plan(vrem, m, ph, a_sens, seg)
-    if (not ok or not reachable) and a_sens > 0.0:
-        # the onboard propellant model says the count-down cannot be met, but the engines burn (sensed
-        # acceleration) and the real tank is not the model's: the count-down goes on until it is met or the
-        # thrust vanishes; time to go from the rocket equation with tau = ve / a_sens
-        ve = 0.0
-        for k in range(ph.shape[0]):
-            if ph[k, P_THRUST] > 0.0:
-                ve = ph[k, P_VE]
-        if ve > 0.0:
-            return -(ve / a_sens) * math.expm1(-vrem / ve), True
     if not ok:
         return 0.0, False
     return tgo, reachable
@@ -783,11 +766,7 @@ def frame_batch(t, dt_frame, t_hold, fpu, r, v, m, a_sens, dvs, use_dvs, active,
                 dv_acc[i, 1] = 0.0
                 dv_acc[i, 2] = 0.0
             s = int(st[i, S_STATUS])
-            # an unreachable target burns to depletion: with the sensed acceleration available the predicted
-            # depletion time (from the onboard propellant model) is not a cut-off; the count-down or the real
-            # depletion ends the burn
-            if s == ST_CUTOFF or (s == ST_TERMINAL and st[i, S_TCUT] <= t + dt_frame
-                                  and (st[i, S_REACH] > 0.5 or not a_sens[i] > 0.0)):
+            if s == ST_CUTOFF or (s == ST_TERMINAL and st[i, S_TCUT] <= t + dt_frame):
                 cut[i] = True
         s = int(st[i, S_STATUS])
         if st[i, S_INIT] > 0.5 and s != ST_CUTOFF and not cut[i]:
