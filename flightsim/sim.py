@@ -220,16 +220,25 @@ def _pack_vehicle(v: VehicleModel):
         eg_f[g] = (grp.n_engines * grp.thrust_vac_N, grp.n_engines * grp.mdot_kg_s, grp.n_engines * grp.exit_area_m2,
                    *grp.position_m, grp.cant_pitch_rad, grp.cant_yaw_rad, grp.gimbal_limit_rad, grp.actuator_tau_s,
                    grp.actuator_rate_rad_s, 0.0)
-    C = len(v.aero_configs)
-    nM = max([a.mach.size for a in v.aero_configs] + [2])
-    nA = max([a.alpha_rad.size for a in v.aero_configs] + [2])
+    ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n = pack_aero(v.aero_configs)
+    return dict(mp_bp=mp_bp, mp_rows=mp_rows, mp_n=mp_n, el_i=el_i, eg_i=eg_i, eg_f=eg_f, ae_mach=ae_mach,
+                ae_alpha=ae_alpha, ae_tab=ae_tab, ae_cd=ae_cd, ae_s=ae_s, ae_n=ae_n, nE=E, nG=G)
+
+
+def pack_aero(aero_configs):
+    """The aerodynamic tables as the compiled models read them (the 6DOF kernel and the predictive model):
+    (ae_mach (C, nM), ae_alpha (C, nA), ae_tab (C, 3, nM, nA) CA/CN/xcp, ae_cd (C, nM), ae_s (C, 8) = (S_ref,
+    b_ref, c_ref, Clp, Cmq, Cnr, cubic, clamp), ae_n (C, 2) table sizes); shorter tables are zero-padded."""
+    C = len(aero_configs)
+    nM = max([a.mach.size for a in aero_configs] + [2])
+    nA = max([a.alpha_rad.size for a in aero_configs] + [2])
     ae_mach = np.zeros((max(C, 1), nM))
     ae_alpha = np.zeros((max(C, 1), nA))
     ae_tab = np.zeros((max(C, 1), 3, nM, nA))
     ae_cd = np.zeros((max(C, 1), nM))
     ae_s = np.zeros((C, 8))
     ae_n = np.zeros((max(C, 1), 2), np.int64)
-    for c, a in enumerate(v.aero_configs):
+    for c, a in enumerate(aero_configs):
         m, n = a.mach.size, a.alpha_rad.size
         ae_mach[c, :m] = a.mach
         ae_alpha[c, :n] = a.alpha_rad
@@ -240,8 +249,7 @@ def _pack_vehicle(v: VehicleModel):
         ae_s[c] = (a.S_ref_m2, a.b_ref_m, a.c_ref_m, a.Clp, a.Cmq, a.Cnr, 1.0 if a.interp == "cubic" else 0.0,
                    1.0 if a.out_of_table == "clamp" else 0.0)
         ae_n[c] = (m, n)
-    return dict(mp_bp=mp_bp, mp_rows=mp_rows, mp_n=mp_n, el_i=el_i, eg_i=eg_i, eg_f=eg_f, ae_mach=ae_mach,
-                ae_alpha=ae_alpha, ae_tab=ae_tab, ae_cd=ae_cd, ae_s=ae_s, ae_n=ae_n, nE=E, nG=G)
+    return ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n
 
 
 def _log_steps(v):

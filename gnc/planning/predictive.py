@@ -92,6 +92,7 @@ STATUS_NAMES = {0: "inserted", 1: "not finished (time limit)", 2: "propellant de
 # table lookups: the 6DOF kernel's own functions, so the predictive model interpolates the same vehicle tables
 # exactly as the truth does
 from flightsim.kernel import _find, interp1 as _interp1, interp2 as _interp2  # noqa: E402
+from flightsim.sim import pack_aero  # noqa: E402
 
 
 # ----------------------------------------------------------------------------- vehicle pieces
@@ -129,6 +130,19 @@ def _mass(prop, att, mp_bp, mp_rows, mp_n, out):
     out[1] = cx
     out[2] = cz
     out[3] = jy - m * (cx * cx + cz * cz)
+
+
+@njit(**JIT)
+def _thrust_offset(Tg, on, eg_f, delta):
+    """Pitch angle of the thrust resultant from the body x axis [rad] with every running group deflected by delta
+    about its cant (0 with no thrust)."""
+    Fbx = 0.0
+    Fbz = 0.0
+    for g in range(Tg.shape[0]):
+        if on[g]:
+            Fbx += Tg[g] * math.cos(eg_f[g, 5] + delta)
+            Fbz += Tg[g] * math.sin(eg_f[g, 5] + delta)
+    return math.atan2(Fbz, Fbx) if (Fbx != 0.0 or Fbz != 0.0) else 0.0
 
 
 @njit(**JIT)
@@ -285,7 +299,7 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
     S = ae_s[cfgi, 0]
     nM = ae_n[cfgi, 0]
     nA = ae_n[cfgi, 1]
-    cubic = ae_s[cfgi, 3] > 0.5
+    cubic = ae_s[cfgi, 6] > 0.5
     delta = 0.0
     Fxa = 0.0
     Fza = 0.0
@@ -309,14 +323,7 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
         d_tr = _balance(Tg, on, eg_f, cx, cz, Iyy * thdd)
     for it in range(2 if (thr_ref and phase <= 2) else 1):
         if thr_ref:
-            Fbx = 0.0
-            Fbz = 0.0
-            for g in range(nG):
-                if on[g]:
-                    Fbx += Tg[g] * math.cos(eg_f[g, 5] + d_tr)
-                    Fbz += Tg[g] * math.sin(eg_f[g, 5] + d_tr)
-            eps = math.atan2(Fbz, Fbx) if (Fbx != 0.0 or Fbz != 0.0) else 0.0
-            th_i = th_thr_i + eps
+            th_i = th_thr_i + _thrust_offset(Tg, on, eg_f, d_tr)
             th_loc = th_i + phi
         else:
             th_i = th_loc - phi
@@ -353,21 +360,14 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
                 Fza -= qS * CD * wb / Va
             Ma = (-cz) * Fxa - (xcp - cx) * Fza
             if Va > 1e-6:
-                c = ae_s[cfgi, 1]
-                Ma += qS * c * ae_s[cfgi, 2] * thd * c / (2.0 * Va)
+                c = ae_s[cfgi, 2]
+                Ma += qS * c * ae_s[cfgi, 4] * thd * c / (2.0 * Va)
         delta = _balance(Tg, on, eg_f, cx, cz, Iyy * thdd - Ma)
         d_tr = delta
     if thr_ref and phase <= 2:
         # final attitude from the final deflection: the thrust points exactly along the command (the aerodynamic
         # force is kept from the last pass; its attitude differs by the small fixed-point residual)
-        Fbx = 0.0
-        Fbz = 0.0
-        for g in range(nG):
-            if on[g]:
-                Fbx += Tg[g] * math.cos(eg_f[g, 5] + delta)
-                Fbz += Tg[g] * math.sin(eg_f[g, 5] + delta)
-        eps = math.atan2(Fbz, Fbx) if (Fbx != 0.0 or Fbz != 0.0) else 0.0
-        th_i = th_thr_i + eps
+        th_i = th_thr_i + _thrust_offset(Tg, on, eg_f, delta)
         th_loc = th_i + phi
         bxX = math.cos(th_i)
         bxZ = math.sin(th_i)
@@ -1115,24 +1115,7 @@ def _pack_vehicle(vehicle):
     cs = vehicle.aero_configs
     if not cs:
         raise InputError(f"vehicle '{vehicle.name}'.aero_configs", 0, ">= 1 aerodynamic configuration")
-    nM = max(c.mach.size for c in cs)
-    nA = max(c.alpha_rad.size for c in cs)
-    ae_mach = np.zeros((len(cs), nM))
-    ae_alpha = np.zeros((len(cs), nA))
-    ae_tab = np.zeros((len(cs), 3, nM, nA))
-    ae_cd = np.zeros((len(cs), nM))
-    ae_s = np.zeros((len(cs), 4))
-    ae_n = np.zeros((len(cs), 2), np.int64)
-    for i, c in enumerate(cs):
-        m, a = c.mach.size, c.alpha_rad.size
-        ae_mach[i, :m] = c.mach
-        ae_alpha[i, :a] = c.alpha_rad
-        ae_tab[i, 0, :m, :a] = c.CA
-        ae_tab[i, 1, :m, :a] = c.CN
-        ae_tab[i, 2, :m, :a] = c.xcp_m
-        ae_cd[i, :m] = c.CD
-        ae_s[i] = [c.S_ref_m2, c.c_ref_m, c.Cmq, 1.0 if c.interp == "cubic" else 0.0]
-        ae_n[i] = [m, a]
+    ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n = pack_aero(cs)    # the 6DOF kernel's packing (ae_s columns there)
     return (mp_bp, mp_rows, mp_n, el_jett, el_cfg, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
 
 
