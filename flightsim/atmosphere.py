@@ -46,7 +46,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .constants import FT, GAMMA_AIR, US76_G0, US76_R0
-from .errors import InputError, check_finite, check_increasing, check_range
+from .errors import InputError, check_altitude, check_finite, check_increasing, check_range
 
 # The 1976 standard's own gas constants (NOAA-S/T 76-1562, Table 2): R* = 8314.32 J/(kmol K), M0 = 28.9644
 # kg/kmol, so R = R*/M0 = 287.05307 J/(kg K). (ISO 2533 uses M0 = 28.96442, R = 287.05287; with that value the
@@ -97,12 +97,14 @@ def _layer_bases(hb: np.ndarray, lapse: np.ndarray):
     return tb, pb
 
 
-def _check_alt(field: str, h_m) -> np.ndarray:
-    h = np.asarray(h_m, dtype=float)
-    if not np.all(np.isfinite(h)):
-        bad = h[~np.isfinite(h)].ravel()[0] if h.ndim else float(h)
-        raise InputError(field, float(bad), "finite geometric altitudes in m (no NaN or inf)")
-    return h
+def _frozen_positive(field: str, v: np.ndarray) -> np.ndarray:
+    """A read-only copy of the node values v, refused where one is not > 0 (the node is named)."""
+    if np.any(v <= 0):
+        i = int(np.argmax(v <= 0))
+        raise InputError(f"{field}[{i}]", float(v[i]), "> 0")
+    v = v.copy()
+    v.flags.writeable = False
+    return v
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,12 +149,7 @@ class AtmosphereTable:
             if n is not None and v.size != n:
                 raise InputError(f"AtmosphereTable.{name}", v.size, f"{n} nodes (same as T)")
             n = v.size
-            if np.any(v <= 0):
-                i = int(np.argmax(v <= 0))
-                raise InputError(f"AtmosphereTable.{name}[{i}]", float(v[i]), "> 0")
-            v = v.copy()
-            v.flags.writeable = False
-            arrs[name] = v
+            arrs[name] = _frozen_positive(f"AtmosphereTable.{name}", v)
         x_top = self.x_top_m_of(self.h_top_m)
         x_last = self.h0_m + (n - 1) * self.dh_m
         if not (self.h0_m <= x_top <= x_last + 1e-9 * max(1.0, abs(x_last))):
@@ -285,7 +282,7 @@ class US76:
 
         Above ``h_top_m``: p = rho = 0, T and a held at the top. NaN/inf or below -5 km -> InputError.
         """
-        h = _check_alt("alt_m", h_m)
+        h = check_altitude("alt_m", h_m)
         if h.size and float(h.min()) < H_MIN_M:
             raise InputError("alt_m", float(h.min()), f">= {H_MIN_M:g} m (lower end of the standard's tables)")
         T, p, rho, a = self._evaluate(np.minimum(h, self.h_top_m))   # T and a held above the top
@@ -326,12 +323,7 @@ class TabulatedAtmosphere:
             arr = check_finite(f"{name}.{fld}", v)
             if arr.shape != (n,):
                 raise InputError(f"{name}.{fld}", list(arr.shape), f"shape ({n},) like {name}.h")
-            if np.any(arr <= 0):
-                i = int(np.argmax(arr <= 0))
-                raise InputError(f"{name}.{fld}[{i}]", float(arr[i]), "> 0")
-            arr = arr.copy()
-            arr.flags.writeable = False
-            cols[fld] = arr
+            cols[fld] = _frozen_positive(f"{name}.{fld}", arr)
         self.T, self.p, self.rho, self.a = cols["T"], cols["p"], cols["rho"], cols["a"]
         self.h.flags.writeable = False
         self.h_top_m = float(self.h[-1]) if h_top_m is None else check_range(
@@ -351,7 +343,7 @@ class TabulatedAtmosphere:
 
     def properties(self, h_m):
         """(T_K, p_Pa, rho_kg_m3, a_m_s) at geometric altitude ``h_m`` [m], any shape, >= h[0]."""
-        h = _check_alt("alt_m", h_m)
+        h = check_altitude("alt_m", h_m)
         if h.size and float(h.min()) < self.h[0]:
             raise InputError("alt_m", float(h.min()), f">= {self.h[0]:g} m (bottom of {self.name})")
         T, p, rho, a = self._evaluate(np.minimum(h, self.h_top_m))

@@ -34,7 +34,7 @@ import numpy as np
 
 from . import kernel as K
 from .errors import InputError
-from .vehicle import VehicleModel
+from .vehicle import VehicleModel, point_mass_props
 
 
 @dataclass(frozen=True)
@@ -68,13 +68,6 @@ def _names(field_name: str, mapping, known: list[str]):
     for key in mapping:
         if key not in known:
             raise InputError(f"{field_name}[{key!r}]", key, f"one of {known}")
-
-
-def _point_row(m: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """(n, 10) mass-property rows of point masses m (n,) at c (n, 3) about the datum (MASS_COLUMNS)."""
-    x, y, z = c[:, 0], c[:, 1], c[:, 2]
-    return np.stack([m, m * x, m * y, m * z, m * (y * y + z * z), m * (x * x + z * z), m * (x * x + y * y),
-                     -m * x * y, -m * x * z, -m * y * z], axis=1)
 
 
 def run_parameters(vehicle: VehicleModel, n: int, multipliers: dict | None = None,
@@ -137,8 +130,9 @@ def run_parameters(vehicle: VehicleModel, n: int, multipliers: dict | None = Non
         c_new = c_d + dc
         # dry structure moved rigidly by dc: first moments and the parallel-axis terms change, its own inertia
         # about its centre of mass does not; plus the added point mass at the new dry centre of mass
-        row = _point_row(np.full(n, m_d), c_new) - _point_row(np.full(n, m_d), c_d)
-        row += _point_row(dm, c_new)
+        zero = np.zeros((3, 3))
+        row = point_mass_props(m_d, c_new, zero) - point_mass_props(m_d, c_d, zero)
+        row += point_mass_props(dm, c_new, zero)
         pm[:, eb:eb + 10] = row
     return pm
 

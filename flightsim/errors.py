@@ -51,6 +51,15 @@ def check_positive(field: str, value: Any) -> float:
     return check_range(field, value, 0.0, math.inf, lo_open=True)
 
 
+def check_altitude(field: str, h_m: Any) -> np.ndarray:
+    """Geometric altitudes [m] as a float array (any shape), all finite (models evaluate them vectorised)."""
+    h = np.asarray(h_m, dtype=float)
+    if not np.all(np.isfinite(h)):
+        bad = h[~np.isfinite(h)].ravel()[0] if h.ndim else float(h)
+        raise InputError(field, float(bad), "finite geometric altitudes in m (no NaN or inf)")
+    return h
+
+
 def check_increasing(field: str, values: Any) -> np.ndarray:
     arr = check_finite(field, values)
     if arr.ndim != 1 or arr.size < 2:

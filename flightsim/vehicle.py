@@ -237,9 +237,14 @@ def _tensor(row6) -> np.ndarray:
     return np.array([[Jxx, Jxy, Jxz], [Jxy, Jyy, Jyz], [Jxz, Jyz, Jzz]], float)
 
 
-def point_mass_props(m: float, c, J_cm) -> np.ndarray:
-    """Mass-property row (``MASS_COLUMNS``) of a body of mass m with centre c [m] and inertia J_cm about c."""
+def point_mass_props(m, c, J_cm) -> np.ndarray:
+    """Mass-property row (``MASS_COLUMNS``) of a body of mass m with centre c [m] and inertia J_cm about c.
+
+    Batched: m (...), c (..., 3), J_cm (..., 3, 3) broadcast together and give rows (..., 10)."""
+    m = np.asarray(m, float)
     c = np.asarray(c, float)
     J_cm = np.asarray(J_cm, float)
-    J_O = J_cm + m * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
-    return np.array([m, m * c[0], m * c[1], m * c[2], J_O[0, 0], J_O[1, 1], J_O[2, 2], J_O[0, 1], J_O[0, 2], J_O[1, 2]])
+    cc = np.einsum("...i,...i->...", c, c)
+    J_O = J_cm + m[..., None, None] * (cc[..., None, None] * np.eye(3) - c[..., :, None] * c[..., None, :])
+    return np.stack([m + 0.0 * cc, m * c[..., 0], m * c[..., 1], m * c[..., 2], J_O[..., 0, 0], J_O[..., 1, 1],
+                     J_O[..., 2, 2], J_O[..., 0, 1], J_O[..., 0, 2], J_O[..., 1, 2]], axis=-1)

@@ -30,17 +30,9 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .errors import InputError, check_finite, check_increasing, check_range
+from .errors import InputError, check_altitude, check_finite, check_increasing, check_range
 
 CONSTANT_WIND_INF_TOP_M = 1.0e7   # m: the top breakpoint used for a constant wind with top_m = inf
-
-
-def _check_alt(field: str, h_m) -> np.ndarray:
-    h = np.asarray(h_m, dtype=float)
-    if not np.all(np.isfinite(h)):
-        bad = h[~np.isfinite(h)].ravel()[0] if h.ndim else float(h)
-        raise InputError(field, float(bad), "finite geometric altitudes in m (no NaN or inf)")
-    return h
 
 
 def _check_scale(field: str, scale) -> float:
@@ -204,7 +196,7 @@ class _TableWind:
 
     def velocity_ned(self, alt_m, t: float = 0.0) -> np.ndarray:
         """Wind NED [m/s] at geometric altitude ``alt_m`` [m] (any shape); ``t`` [s] unused (steady wind)."""
-        return interp_wind(self._table, _check_alt("alt_m", alt_m))
+        return interp_wind(self._table, check_altitude("alt_m", alt_m))
 
     def with_scale(self, scale: float):
         """A copy of this model with another scale factor (>= 0)."""
