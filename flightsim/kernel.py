@@ -122,6 +122,18 @@ def _find(bp, n, v):
     return lo
 
 
+@njit(inline="always", **KJIT)
+def segment(bp, n, v):
+    """(i, s): segment and fraction of v in the first n breakpoints bp, v clamped into [bp[0], bp[n-1]] (linear
+    interpolation of a table that is held at its ends, e.g. mass properties against propellant)."""
+    if v < bp[0]:
+        v = bp[0]
+    if v > bp[n - 1]:
+        v = bp[n - 1]
+    i = _find(bp, n, v)
+    return i, (v - bp[i]) / (bp[i + 1] - bp[i])
+
+
 @njit(**JIT)
 def _slope(bp, n, y, k):
     """Finite-difference slope at breakpoint k (central inside, one-sided at the ends)."""
@@ -846,13 +858,7 @@ def _mass_sum(xi, di, mp_bp, mp_rows, mp_n, nE, nG, acc, pmi):
             for k in range(10):
                 acc[k] += mp_rows[e, 0, k]
             continue
-        p = xi[13 + e]
-        if p < 0.0:
-            p = 0.0
-        if p > mp_bp[e, n - 1]:
-            p = mp_bp[e, n - 1]
-        i = _find(mp_bp[e], n, p)
-        s = (p - mp_bp[e, i]) / (mp_bp[e, i + 1] - mp_bp[e, i])
+        i, s = segment(mp_bp[e], n, xi[13 + e])     # propellant breakpoints start at 0
         for k in range(10):
             acc[k] += mp_rows[e, i, k] + s * (mp_rows[e, i + 1, k] - mp_rows[e, i, k])
 

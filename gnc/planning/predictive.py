@@ -91,7 +91,7 @@ STATUS_NAMES = {0: "inserted", 1: "not finished (time limit)", 2: "propellant de
 # ----------------------------------------------------------------------------- small numerics
 # table lookups: the 6DOF kernel's own functions, so the predictive model interpolates the same vehicle tables
 # exactly as the truth does
-from flightsim.kernel import _find, interp1 as _interp1, interp2 as _interp2  # noqa: E402
+from flightsim.kernel import _find, interp1 as _interp1, interp2 as _interp2, segment as _segment  # noqa: E402
 from flightsim.sim import pack_aero  # noqa: E402
 
 
@@ -113,13 +113,7 @@ def _mass(prop, att, mp_bp, mp_rows, mp_n, out):
             sz += mp_rows[e, 0, 2]
             jy += mp_rows[e, 0, 3]
             continue
-        p = prop[e]
-        if p < 0.0:
-            p = 0.0
-        if p > mp_bp[e, n - 1]:
-            p = mp_bp[e, n - 1]
-        i = _find(mp_bp[e], n, p)
-        s = (p - mp_bp[e, i]) / (mp_bp[e, i + 1] - mp_bp[e, i])
+        i, s = _segment(mp_bp[e], n, prop[e])
         m += mp_rows[e, i, 0] + s * (mp_rows[e, i + 1, 0] - mp_rows[e, i, 0])
         sx += mp_rows[e, i, 1] + s * (mp_rows[e, i + 1, 1] - mp_rows[e, i, 1])
         sz += mp_rows[e, i, 2] + s * (mp_rows[e, i + 1, 2] - mp_rows[e, i, 2])
