@@ -11,7 +11,8 @@ State vector of one trajectory (``x``, float64)::
     6:10  q_BI     attitude quaternion, scalar first (flightsim.frames convention)
     10:13 omega_B  angular rate of B relative to I, body axes [rad/s]
     13:13+E        propellant remaining per mass element [kg]
-    then 2G        actual gimbal deflections (pitch, yaw) per engine group [rad]
+    then 2A        actual gimbal deflections (pitch, yaw) per actuator [rad] (A actuators: an engine with its own
+                   gimbal, or the lumped engines of a group; ``ea_i``/``ea_f`` below)
     then 3         integral of the specific force over the current frame, ECI [m/s]   (IMU velocity increments)
     then 3         integral of omega_B over the current frame [rad]                   (gyro angle increments)
 
@@ -26,19 +27,27 @@ vehicle's departures from its model, unknown to the flight software::
                        pitch, cos and sin of (cant + misalignment) in yaw
     5 + 6 G + 10 e + (0..9)   element e: additive mass-property row (MASS_COLUMNS) added while it is attached
 
+Engine groups and actuators: a group (``eg_i`` (G,) its element, ``eg_f`` (G, 12) = n Tvac, n mdot, n A_exit,
+resultant thrust point x y z, cant pitch / yaw, limit, tau, rate, 0) is what burns, depletes, is cut off and is
+dispersed (thrust and mass-flow scales, misalignment); an actuator (``ea_i`` (A,) its group, ``ea_f`` (A, 8) =
+share of the group's thrust, mount point x y z [m], gimbal limit [rad], actuator lag [s], rate limit [rad/s], 0)
+is one thrust line with its own gimbal: one per engine (so a differential deflection rolls the vehicle) or one
+for a group's lumped engines. ``ucmd`` (A, 2) holds the commanded deflections per actuator.
+
 Order of evaluation inside one derivative call (and why):
  1. mass properties from the propellant state (everything below needs m, c, J);
  2. position -> geodetic (altitude drives the atmosphere and the wind);
  3. atmosphere, then wind -> air-relative velocity in body axes;
- 4. aerodynamics (needs qbar, Mach, alpha, the moving centre of mass);
- 5. propulsion (needs ambient pressure and the actuator state);
- 6. gravitation; 7. sums -> translational and rotational derivatives; actuator and propellant rates last.
-Models never call each other: each source returns a body-frame force and a moment about the centre of mass.
+ 4. force and moment sources, each a function returning a body-frame force and a moment about the centre of
+    mass: ``src_aero`` (needs qbar, Mach, alpha, the moving centre of mass), ``src_engine`` per running actuator
+    (ambient pressure, its actuator state and mount point), ``src_gravity`` (position, mass);
+ 5. sums -> translational and rotational derivatives; actuator and propellant rates.
+Sources never call each other; adding one is one function and one sum in ``deriv_cs``.
 
 Equations: ``r' = v``, ``v' = g(r) + C_IB F_B / m``, ``q' = 0.5 Omega(w) q``,
 ``w' = J^-1 (M_B - w x J w)`` (quasi-rigid body: the J-dot and jet-damping terms are neglected, as in the thesis),
 ``p_e' = -sum(mdot of the running groups drawing from e)``,
-``delta' = clip((clip(delta_cmd, +-lim) - delta) / tau, +-rate)``.
+``delta' = clip((clip(delta_cmd, +-lim) - delta) / tau, +-rate)`` per actuator.
 """
 
 from __future__ import annotations
@@ -223,10 +232,155 @@ def _cos_sin_small(d):
     return math.cos(d), math.sin(d)
 
 
+# ----------------------------------------------------------------------------- force and moment sources
+# Each source returns its body-frame force [N] and its moment about the centre of mass (cx, cy, cz) [N m]; the
+# derivative sums them. They are inlined into the derivative (no call overhead in the RK4 stage loop).
+@njit(inline="always", **KJIT)
+def src_aero(cfg, qbar, mach, V, ub, vb, wb, cross, alpha_t, cx, cy, cz, wx, wy, wz, ae_mach, ae_alpha, ae_tab,
+             ae_cd, ae_s, ae_n, pm, work):
+    """Aerodynamic force and moment of configuration cfg: ``(Fx, Fy, Fz, Mx, My, Mz, status)``.
+
+    Axial force ``-qbar S CA`` along -x, normal force ``qbar S CN`` against the cross-flow (vb, wb) at
+    ``(xcp, 0, 0)``, drag ``qbar S CD`` along the air-relative velocity (ub, vb, wb) [m/s], rate damping
+    (Clp, Cmq, Cnr) on (wx, wy, wz) [rad/s]; per-run multipliers pm[2] (CA, CD), pm[3] (CN) and the shift
+    pm[PM_XCP] of the centre of pressure [m]. status: 0, -1 (table clamped, policy 'clamp') or 4 (out of the
+    table, policy 'error'). work: scratch of length >= 19 + nM (cubic interpolation)."""
+    Fx = 0.0
+    Fy = 0.0
+    Fz = 0.0
+    Mx = 0.0
+    My = 0.0
+    Mz = 0.0
+    status = 0
+    if qbar > 0.0 and ae_s.shape[0] > 0:
+        S = ae_s[cfg, 0]
+        nM = ae_n[cfg, 0]
+        nA = ae_n[cfg, 1]
+        cubic = ae_s[cfg, 6] > 0.5
+        Mc = mach
+        Ac = alpha_t
+        out = False
+        if Mc < ae_mach[cfg, 0]:
+            Mc = ae_mach[cfg, 0]
+            out = True
+        if Mc > ae_mach[cfg, nM - 1]:
+            Mc = ae_mach[cfg, nM - 1]
+            out = True
+        if Ac > ae_alpha[cfg, nA - 1]:
+            Ac = ae_alpha[cfg, nA - 1]
+            out = True
+        if out:
+            if ae_s[cfg, 7] > 0.5:
+                status = -1        # clamp: counted by the caller (once per accepted step)
+            else:
+                status = 4
+        if cubic:
+            col = work[19:19 + ae_mach.shape[1]]
+            CA = interp2(ae_mach[cfg], nM, ae_alpha[cfg], nA, ae_tab[cfg, 0], Mc, Ac, True, col) * pm[2]
+            CN = interp2(ae_mach[cfg], nM, ae_alpha[cfg], nA, ae_tab[cfg, 1], Mc, Ac, True, col) * pm[3]
+            xcp = interp2(ae_mach[cfg], nM, ae_alpha[cfg], nA, ae_tab[cfg, 2], Mc, Ac, True, col) + pm[PM_XCP]
+            CD = interp1(ae_mach[cfg], nM, ae_cd[cfg], Mc, True) * pm[2]
+        else:
+            # bilinear: one index search and one set of weights for the three tables of the same grid
+            im = _find(ae_mach[cfg], nM, Mc)
+            ja = _find(ae_alpha[cfg], nA, Ac)
+            sx = (Mc - ae_mach[cfg, im]) / (ae_mach[cfg, im + 1] - ae_mach[cfg, im])
+            sy = (Ac - ae_alpha[cfg, ja]) / (ae_alpha[cfg, ja + 1] - ae_alpha[cfg, ja])
+            w00 = (1.0 - sx) * (1.0 - sy)
+            w01 = (1.0 - sx) * sy
+            w10 = sx * (1.0 - sy)
+            w11 = sx * sy
+            CA = (w00 * ae_tab[cfg, 0, im, ja] + w01 * ae_tab[cfg, 0, im, ja + 1] + w10 * ae_tab[cfg, 0, im + 1, ja]
+                  + w11 * ae_tab[cfg, 0, im + 1, ja + 1]) * pm[2]
+            CN = (w00 * ae_tab[cfg, 1, im, ja] + w01 * ae_tab[cfg, 1, im, ja + 1] + w10 * ae_tab[cfg, 1, im + 1, ja]
+                  + w11 * ae_tab[cfg, 1, im + 1, ja + 1]) * pm[3]
+            xcp = (w00 * ae_tab[cfg, 2, im, ja] + w01 * ae_tab[cfg, 2, im, ja + 1]
+                   + w10 * ae_tab[cfg, 2, im + 1, ja] + w11 * ae_tab[cfg, 2, im + 1, ja + 1]) + pm[PM_XCP]
+            CD = (ae_cd[cfg, im] + sx * (ae_cd[cfg, im + 1] - ae_cd[cfg, im])) * pm[2]
+        qS = qbar * S
+        Fx = -qS * CA
+        if cross > 1e-12:
+            qcn = qS * CN / cross
+            Fy = -qcn * vb
+            Fz = -qcn * wb
+        if CD != 0.0:
+            qcd = qS * CD / V
+            Fx -= qcd * ub
+            Fy -= qcd * vb
+            Fz -= qcd * wb
+        # moment of the aerodynamic force applied at (xcp, 0, 0) about the centre of mass
+        lx = xcp - cx
+        ly = -cy
+        lz = -cz
+        Mx = ly * Fz - lz * Fy
+        My = lz * Fx - lx * Fz
+        Mz = lx * Fy - ly * Fx
+        if V > 1e-6:
+            b = ae_s[cfg, 1]
+            c = ae_s[cfg, 2]
+            q2v = qS / (2.0 * V)
+            Mx += q2v * b * b * ae_s[cfg, 3] * wx
+            My += q2v * c * c * ae_s[cfg, 4] * wy
+            Mz += q2v * b * b * ae_s[cfg, 5] * wz
+    return Fx, Fy, Fz, Mx, My, Mz, status
+
+
+@njit(inline="always", **KJIT)
+def src_engine(a, g, x, iD, pm, eg_f, ea_f, p_a, cx, cy, cz):
+    """Thrust of actuator a (an engine, or a group's lumped engines) of running group g:
+    ``(Fx, Fy, Fz, Mx, My, Mz, T)``.
+
+    ``T = share (n Tvac thrust_mult - p_a n A_exit)`` (>= 0) [N] with the actuator's share ea_f[a, 0] of its
+    group, along ``u_B = (cos ep cos ey, sin ey, sin ep cos ey)`` with ``ep``/``ey`` the group's (cant +
+    misalignment) from the per-run parameters plus the actuator's actual deflection (state x[iD + 2a], limited
+    to +-ea_f[a, 4]), applied at its own mount point ea_f[a, 1:4] [m]: so engines of one group deflected
+    differently give a roll moment ``r x F``."""
+    gb = PM_GROUP + PM_GROUP_W * g
+    lim = ea_f[a, 4]
+    T = eg_f[g, 0] * pm[0] * pm[gb] - p_a * eg_f[g, 2]
+    if T < 0.0:
+        T = 0.0
+    T = T * ea_f[a, 0]
+    dp = x[iD + 2 * a]
+    dy = x[iD + 2 * a + 1]
+    if dp > lim:
+        dp = lim
+    if dp < -lim:
+        dp = -lim
+    if dy > lim:
+        dy = lim
+    if dy < -lim:
+        dy = -lim
+    # direction of (cant + misalignment + deflection) by angle addition from the per-run cos/sin of
+    # (cant + misalignment)
+    cdp, sdp = _cos_sin_small(dp)
+    cdy, sdy = _cos_sin_small(dy)
+    cep = pm[gb + 2] * cdp - pm[gb + 3] * sdp
+    sep = pm[gb + 3] * cdp + pm[gb + 2] * sdp
+    cey = pm[gb + 4] * cdy - pm[gb + 5] * sdy
+    sey = pm[gb + 5] * cdy + pm[gb + 4] * sdy
+    tx = T * (cep * cey)
+    ty = T * sey
+    tz = T * (sep * cey)
+    lx = ea_f[a, 1] - cx
+    ly = ea_f[a, 2] - cy
+    lz = ea_f[a, 3] - cz
+    return tx, ty, tz, ly * tz - lz * ty, lz * tx - lx * tz, lx * ty - ly * tx, T
+
+
+@njit(inline="always", **KJIT)
+def src_gravity(rx, ry, rz, m, C00, C01, C02, C10, C11, C12, C20, C21, C22, mu, ea, J2):
+    """Gravitational force in body axes [N] (J2 field at the centre of mass, ECI position r [m], attitude C_BI
+    as nine scalars); its moment about the centre of mass is zero (gravity gradient neglected)."""
+    gx, gy, gz = gravity_s(rx, ry, rz, mu, ea, J2)
+    return (m * (C00 * gx + C01 * gy + C02 * gz), m * (C10 * gx + C11 * gy + C12 * gz),
+            m * (C20 * gx + C21 * gy + C22 * gz))
+
+
 # ----------------------------------------------------------------------------- derivative
 @njit(**JIT)
 def deriv(t, x, dx, disc, ucmd, pm,
-          mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+          mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
           atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p,
           nE, nG, work, want_y, y):
     """Time derivative of one trajectory's state. Returns 0, or a status code (table out of range).
@@ -236,7 +390,7 @@ def deriv(t, x, dx, disc, ucmd, pm,
     th = earth_p[4] * t + earth_p[5]
     cth = math.cos(th)
     sth = math.sin(th)
-    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
+    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
     et = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p)
     st = deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y)
     return st
@@ -248,11 +402,12 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
 
     The RK4 stepper evaluates the trigonometric functions once per step and obtains the stage values by angle
     addition; t [s] is still used for the gust table. The vehicle and environment arrays come as two tuples
-    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n) and
-    et = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p) (as for deriv): with at most 30 arguments the
+    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n) and
+    et = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p) (as for deriv; ucmd (A, 2) the commanded
+    deflections per actuator, A = ea_i.shape[0]): with at most 30 arguments the
     call is not a star-args call in the bytecode, so numba can inline it into the RK4 stage loop.
     """
-    mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n = vt
+    mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n = vt
     atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p = et
     mu = earth_p[0]
     ea = earth_p[1]
@@ -265,7 +420,7 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     wx, wy, wz = x[10], x[11], x[12]
     iP = 13
     iD = 13 + nE
-    iS = iD + 2 * nG
+    iS = iD + 2 * ea_i.shape[0]
     status = 0
 
     # 1. mass properties (additive rows about the datum, then parallel axis to the centre of mass)
@@ -368,156 +523,65 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     # thirds of an ascent) and by the outputs
     alpha_t = math.atan2(cross, ub) if (qbar > 0.0 or want_y) else 0.0
 
-    # 4. aerodynamics
-    Fx = 0.0
-    Fy = 0.0
-    Fz = 0.0
-    Mx = 0.0
-    My = 0.0
-    Mz = 0.0
-    cfg = disc[1]
-    if qbar > 0.0 and ae_s.shape[0] > 0:
-        S = ae_s[cfg, 0]
-        nM = ae_n[cfg, 0]
-        nA = ae_n[cfg, 1]
-        cubic = ae_s[cfg, 6] > 0.5
-        Mc = mach
-        Ac = alpha_t
-        out = False
-        if Mc < ae_mach[cfg, 0]:
-            Mc = ae_mach[cfg, 0]
-            out = True
-        if Mc > ae_mach[cfg, nM - 1]:
-            Mc = ae_mach[cfg, nM - 1]
-            out = True
-        if Ac > ae_alpha[cfg, nA - 1]:
-            Ac = ae_alpha[cfg, nA - 1]
-            out = True
-        if out:
-            if ae_s[cfg, 7] > 0.5:
-                status = -1        # clamp: counted by the caller (once per accepted step)
-            else:
-                status = 4
-        if cubic:
-            col = work[19:19 + ae_mach.shape[1]]
-            CA = interp2(ae_mach[cfg], nM, ae_alpha[cfg], nA, ae_tab[cfg, 0], Mc, Ac, True, col) * pm[2]
-            CN = interp2(ae_mach[cfg], nM, ae_alpha[cfg], nA, ae_tab[cfg, 1], Mc, Ac, True, col) * pm[3]
-            xcp = interp2(ae_mach[cfg], nM, ae_alpha[cfg], nA, ae_tab[cfg, 2], Mc, Ac, True, col) + pm[PM_XCP]
-            CD = interp1(ae_mach[cfg], nM, ae_cd[cfg], Mc, True) * pm[2]
-        else:
-            # bilinear: one index search and one set of weights for the three tables of the same grid
-            im = _find(ae_mach[cfg], nM, Mc)
-            ja = _find(ae_alpha[cfg], nA, Ac)
-            sx = (Mc - ae_mach[cfg, im]) / (ae_mach[cfg, im + 1] - ae_mach[cfg, im])
-            sy = (Ac - ae_alpha[cfg, ja]) / (ae_alpha[cfg, ja + 1] - ae_alpha[cfg, ja])
-            w00 = (1.0 - sx) * (1.0 - sy)
-            w01 = (1.0 - sx) * sy
-            w10 = sx * (1.0 - sy)
-            w11 = sx * sy
-            CA = (w00 * ae_tab[cfg, 0, im, ja] + w01 * ae_tab[cfg, 0, im, ja + 1] + w10 * ae_tab[cfg, 0, im + 1, ja]
-                  + w11 * ae_tab[cfg, 0, im + 1, ja + 1]) * pm[2]
-            CN = (w00 * ae_tab[cfg, 1, im, ja] + w01 * ae_tab[cfg, 1, im, ja + 1] + w10 * ae_tab[cfg, 1, im + 1, ja]
-                  + w11 * ae_tab[cfg, 1, im + 1, ja + 1]) * pm[3]
-            xcp = (w00 * ae_tab[cfg, 2, im, ja] + w01 * ae_tab[cfg, 2, im, ja + 1]
-                   + w10 * ae_tab[cfg, 2, im + 1, ja] + w11 * ae_tab[cfg, 2, im + 1, ja + 1]) + pm[PM_XCP]
-            CD = (ae_cd[cfg, im] + sx * (ae_cd[cfg, im + 1] - ae_cd[cfg, im])) * pm[2]
-        qS = qbar * S
-        Fx = -qS * CA
-        if cross > 1e-12:
-            qcn = qS * CN / cross
-            Fy = -qcn * vb
-            Fz = -qcn * wb
-        if CD != 0.0:
-            qcd = qS * CD / V
-            Fx -= qcd * ub
-            Fy -= qcd * vb
-            Fz -= qcd * wb
-        # moment of the aerodynamic force applied at (xcp, 0, 0) about the centre of mass
-        lx = xcp - cx
-        ly = -cy
-        lz = -cz
-        Mx = ly * Fz - lz * Fy
-        My = lz * Fx - lx * Fz
-        Mz = lx * Fy - ly * Fx
-        if V > 1e-6:
-            b = ae_s[cfg, 1]
-            c = ae_s[cfg, 2]
-            q2v = qS / (2.0 * V)
-            Mx += q2v * b * b * ae_s[cfg, 3] * wx
-            My += q2v * c * c * ae_s[cfg, 4] * wy
-            Mz += q2v * b * b * ae_s[cfg, 5] * wz
-    FAx, FAy, FAz, MAx, MAy, MAz = Fx, Fy, Fz, Mx, My, Mz
-
-    # 5. propulsion
-    thrust_tot = 0.0
-    for e in range(nE):
-        dx[iP + e] = 0.0
-    for g in range(nG):
-        e = eg_i[g]
-        lim = eg_f[g, 8]
-        # actuator: first-order lag with rate limit towards the limited command
+    # 4.-6. force and moment sources: each returns its body-frame force [N] and its moment about the centre of
+    # mass [N m] (src_aero, src_engine per actuator, src_gravity); the sums drive the equations of motion. A new
+    # source is one more function and one more sum here. Summation order (aerodynamics, then the engines in
+    # actuator order) fixes the round-off.
+    FAx, FAy, FAz, MAx, MAy, MAz, status = src_aero(disc[1], qbar, mach, V, ub, vb, wb, cross, alpha_t, cx, cy, cz,
+                                                    wx, wy, wz, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, pm,
+                                                    work)
+    Fx, Fy, Fz, Mx, My, Mz = FAx, FAy, FAz, MAx, MAy, MAz
+    # actuator dynamics (every actuator, running or not): first-order lag with rate limit towards the limited
+    # command
+    nA = ea_i.shape[0]
+    for a in range(nA):
+        lim = ea_f[a, 4]
         for k in range(2):
-            dc = ucmd[g, k]
+            dc = ucmd[a, k]
             if dc > lim:
                 dc = lim
             if dc < -lim:
                 dc = -lim
-            rate = (dc - x[iD + 2 * g + k]) / eg_f[g, 9]
-            if rate > eg_f[g, 10]:
-                rate = eg_f[g, 10]
-            if rate < -eg_f[g, 10]:
-                rate = -eg_f[g, 10]
-            dx[iD + 2 * g + k] = rate
+            rate = (dc - x[iD + 2 * a + k]) / ea_f[a, 5]
+            if rate > ea_f[a, 6]:
+                rate = ea_f[a, 6]
+            if rate < -ea_f[a, 6]:
+                rate = -ea_f[a, 6]
+            dx[iD + 2 * a + k] = rate
+    thrust_tot = 0.0
+    for a in range(nA):
+        g = ea_i[a]
         # a group runs while its on-flag is set: the stepper stops it exactly at depletion
-        if disc[3 + g] == 0 or disc[3 + nG + e] == 0:
+        if disc[3 + g] == 0 or disc[3 + nG + eg_i[g]] == 0:
             continue
-        gb = PM_GROUP + PM_GROUP_W * g
-        T = eg_f[g, 0] * pm[0] * pm[gb] - p_a * eg_f[g, 2]
-        if T < 0.0:
-            T = 0.0
-        dp = x[iD + 2 * g]
-        dy = x[iD + 2 * g + 1]
-        if dp > lim:
-            dp = lim
-        if dp < -lim:
-            dp = -lim
-        if dy > lim:
-            dy = lim
-        if dy < -lim:
-            dy = -lim
-        # direction of (cant + misalignment + deflection) by angle addition from the per-run cos/sin of
-        # (cant + misalignment)
-        cdp, sdp = _cos_sin_small(dp)
-        cdy, sdy = _cos_sin_small(dy)
-        cep = pm[gb + 2] * cdp - pm[gb + 3] * sdp
-        sep = pm[gb + 3] * cdp + pm[gb + 2] * sdp
-        cey = pm[gb + 4] * cdy - pm[gb + 5] * sdy
-        sey = pm[gb + 5] * cdy + pm[gb + 4] * sdy
-        ux = cep * cey
-        uy = sey
-        uz = sep * cey
-        tx = T * ux
-        ty = T * uy
-        tz = T * uz
-        lx = eg_f[g, 3] - cx
-        ly = eg_f[g, 4] - cy
-        lz = eg_f[g, 5] - cz
+        tx, ty, tz, mx, my, mz, T = src_engine(a, g, x, iD, pm, eg_f, ea_f, p_a, cx, cy, cz)
         Fx += tx
         Fy += ty
         Fz += tz
-        Mx += ly * tz - lz * ty
-        My += lz * tx - lx * tz
-        Mz += lx * ty - ly * tx
-        dx[iP + e] -= eg_f[g, 1] * pm[1] * pm[gb + 1]
+        Mx += mx
+        My += my
+        Mz += mz
         thrust_tot += T
+    # propellant: each running group's mass flow from its element
+    for e in range(nE):
+        dx[iP + e] = 0.0
+    for g in range(nG):
+        e = eg_i[g]
+        if disc[3 + g] == 0 or disc[3 + nG + e] == 0:
+            continue
+        dx[iP + e] -= eg_f[g, 1] * pm[1] * pm[PM_GROUP + PM_GROUP_W * g + 1]
 
-    # 6. gravitation
-    gx, gy, gz = gravity_s(rx, ry, rz, mu, ea, J2)
+    # gravitation (J2 field at the centre of mass; the gravity-gradient moment is neglected): a source like the
+    # others, kept apart from the sum above because an accelerometer does not sense it
+    GBx, GBy, GBz = src_gravity(rx, ry, rz, m, C00, C01, C02, C10, C11, C12, C20, C21, C22, mu, ea, J2)
 
     # 7. translational and rotational derivatives
-    fIx = (C00 * Fx + C10 * Fy + C20 * Fz) * inv_m     # specific force, ECI
+    fIx = (C00 * Fx + C10 * Fy + C20 * Fz) * inv_m     # specific force (sensed), ECI
     fIy = (C01 * Fx + C11 * Fy + C21 * Fz) * inv_m
     fIz = (C02 * Fx + C12 * Fy + C22 * Fz) * inv_m
+    gx = (C00 * GBx + C10 * GBy + C20 * GBz) * inv_m    # gravitational acceleration, ECI
+    gy = (C01 * GBx + C11 * GBy + C21 * GBz) * inv_m
+    gz = (C02 * GBx + C12 * GBy + C22 * GBz) * inv_m
     dx[0] = vx
     dx[1] = vy
     dx[2] = vz
@@ -680,7 +744,7 @@ def _arm(i, trig, ref, t_ev, act_i, act_f, act_t):
 
 @njit(**KJIT)
 def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
-                mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                 atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g, sc):
     """Advance trajectory i by up to nsteps RK4 steps from step index k0 (t = k * dt). Returns steps taken.
 
@@ -711,7 +775,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
     wne = w_ne[i]
     wn = w_n[i:i + 1]
     gu = gust[i]
-    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
+    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
     et = (atm_s, atm_tab, wa, wne, wn, gu, gust_s, earth_p)
     # engine cutoff commands: cut_t[i, g] is the commanded cutoff time [s] (+inf: keep running). A time at or
     # before the frame start stops the group now; a time inside the frame splits the step there, so a guidance
@@ -783,7 +847,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                 for j in range(nx):
                     xs[j] = xi[j]
             code = _rk4(tc0, h1, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n,
-                        eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne, wn, gu,
+                        eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne, wn, gu,
                         gust_s, earth_p, nE, nG, work, ydummy)
             if code == 4:
                 _stop(di, ST_TABLE, k, i, ev, ev_n, tc0)
@@ -811,7 +875,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                                 sm = 0.5 * (lo + hi)
                             for j in range(nx):
                                 xt[j] = xs[j]
-                            _rk4(tc0, sm, xt, k1, k2, dxs, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach,
+                            _rk4(tc0, sm, xt, k1, k2, dxs, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach,
                                  ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne, wn, gu, gust_s,
                                  earth_p, nE, nG, work, ydummy)
                             gm = _cond_value(tc0 + sm, xt, di, uc, pmi, vt, et, nE, nG, work, yv, dxs, act_i[a, 3],
@@ -836,7 +900,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                     for j in range(nx):
                         xi[j] = xs[j]
                     if s_hit > 0.0:
-                        _rk4(tc0, s_hit, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach,
+                        _rk4(tc0, s_hit, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach,
                              ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne, wn, gu, gust_s, earth_p,
                              nE, nG, work, ydummy)
                     act_t[i, a_hit] = tc0 + s_hit + act_f[a_hit, 0]
@@ -910,7 +974,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
 
 
 @njit(**KJIT)
-def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f,
+def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f,
          ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE,
          nG, work, yd):
     """One classical RK4 step of length h in place; returns 4 (table out of range), -1 (clamped) or 0.
@@ -933,7 +997,7 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f,
     s3 = s0 * cf + c0 * sf
     for j in range(nx):
         xt[j] = xi[j]
-    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
+    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
     et = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p)
     table_out = False
     clamped = False
@@ -1087,50 +1151,50 @@ def _scratch(x, ae_mach):
 
 @njit(**JIT)
 def advance_serial(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
-                   mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                   mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                    atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g):
     sc = _scratch(x, ae_mach)
     for jj in range(idx.shape[0]):
         advance_one(idx[jj], nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, mp_bp, mp_rows, mp_n,
-                    el_i, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne,
+                    el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne,
                     w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g, sc)
 
 
 @njit(parallel=True, cache=True, nogil=True)
 def advance_parallel(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
-                     mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                     mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                      atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g):
     for jj in prange(idx.shape[0]):
         sc = _scratch(x, ae_mach)
         advance_one(idx[jj], nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, mp_bp, mp_rows, mp_n,
-                    el_i, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne,
+                    el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne,
                     w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g, sc)
 
 
 @njit(**JIT)
-def _outputs_one(i, k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab,
+def _outputs_one(i, k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab,
                  ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
     dx = np.empty(x.shape[1])
     work = np.empty(19 + ae_mach.shape[1] + 4)
-    deriv(k * dt, x[i], dx, disc[i], ucmd[i], pm[i], mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha,
+    deriv(k * dt, x[i], dx, disc[i], ucmd[i], pm[i], mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha,
           ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt[i], w_ne[i], w_n[i:i + 1], gust[i], gust_s,
           earth_p, nE, nG, work, True, y[i])
 
 
 @njit(**JIT)
 def outputs(k, dt, x, disc, ucmd, pm, y,
-            mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+            mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
             atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
     """Derived output channels (Y_NAMES) of every trajectory at step k."""
     for i in range(x.shape[0]):
-        _outputs_one(i, k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab,
+        _outputs_one(i, k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab,
                      ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG)
 
 
 @njit(parallel=True, cache=True, nogil=True)
 def outputs_parallel(k, dt, x, disc, ucmd, pm, y,
-                     mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                     mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                      atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
     for i in prange(x.shape[0]):
-        _outputs_one(i, k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ae_mach, ae_alpha, ae_tab,
+        _outputs_one(i, k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab,
                      ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG)

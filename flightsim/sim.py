@@ -239,9 +239,19 @@ def _pack_vehicle(v: VehicleModel):
         eg_f[g] = (grp.n_engines * grp.thrust_vac_N, grp.n_engines * grp.mdot_kg_s, grp.n_engines * grp.exit_area_m2,
                    *grp.position_m, grp.cant_pitch_rad, grp.cant_yaw_rad, grp.gimbal_limit_rad, grp.actuator_tau_s,
                    grp.actuator_rate_rad_s, 0.0)
+    # actuators (gimbals): per engine or one per lumped group, in group order (kernel module docstring)
+    ea_i = v.actuator_group
+    ea_f = np.zeros((ea_i.size, 8))
+    a = 0
+    for grp in v.engine_groups:
+        k = grp.n_actuators
+        for pos in grp.actuator_positions_m:
+            ea_f[a] = (1.0 / k, *pos, grp.gimbal_limit_rad, grp.actuator_tau_s, grp.actuator_rate_rad_s, 0.0)
+            a += 1
     ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n = pack_aero(v.aero_configs)
-    return dict(mp_bp=mp_bp, mp_rows=mp_rows, mp_n=mp_n, el_i=el_i, eg_i=eg_i, eg_f=eg_f, ae_mach=ae_mach,
-                ae_alpha=ae_alpha, ae_tab=ae_tab, ae_cd=ae_cd, ae_s=ae_s, ae_n=ae_n, nE=E, nG=G)
+    return dict(mp_bp=mp_bp, mp_rows=mp_rows, mp_n=mp_n, el_i=el_i, eg_i=eg_i, eg_f=eg_f, ea_i=ea_i, ea_f=ea_f,
+                ae_mach=ae_mach, ae_alpha=ae_alpha, ae_tab=ae_tab, ae_cd=ae_cd, ae_s=ae_s, ae_n=ae_n, nE=E, nG=G,
+                nA=int(ea_i.size))
 
 
 def pack_aero(aero_configs):
@@ -316,19 +326,22 @@ def _pack_winds(winds, n):
 
 # ----------------------------------------------------------------------------- executive
 @njit(cache=True, nogil=True)
-def _take_commands(d, on, ucmd, cut_t, t_now):
-    """If every deflection command d (N,G,2) [rad] is finite: copy it into ucmd[:, :G] and book the engine-off
-    commands (on (N,G) False) as cutoff at t_now in cut_t (the earlier time wins); return True. Otherwise change
-    nothing and return False (the caller then stops the offending runs)."""
-    n, G = d.shape[0], d.shape[1]
+def _take_commands(d, on, ucmd, cut_t, t_now, src):
+    """If every deflection command d (N,D,2) [rad] is finite: copy it into the actuator commands, ucmd[:, a] =
+    d[:, src[a]] (src (A,): the actuator itself, or its group for a command given per group) and book the
+    engine-off commands (on (N,G) False) as cutoff at t_now in cut_t (the earlier time wins); return True.
+    Otherwise change nothing and return False (the caller then stops the offending runs)."""
+    n, D = d.shape[0], d.shape[1]
+    G = on.shape[1]
     for i in range(n):
-        for g in range(G):
+        for g in range(D):
             if not (math.isfinite(d[i, g, 0]) and math.isfinite(d[i, g, 1])):
                 return False
     for i in range(n):
+        for a in range(src.shape[0]):
+            ucmd[i, a, 0] = d[i, src[a], 0]
+            ucmd[i, a, 1] = d[i, src[a], 1]
         for g in range(G):
-            ucmd[i, g, 0] = d[i, g, 0]
-            ucmd[i, g, 1] = d[i, g, 1]
             if not on[i, g] and t_now < cut_t[i, g]:
                 cut_t[i, g] = t_now
     return True
@@ -393,12 +406,15 @@ class Simulation:
             sequence.compile(vehicle)               # names checked now, where the input enters
         self._veh = _pack_vehicle(vehicle)
         self._atm = _pack_atmosphere(self.atmosphere)
-        nE, nG = self._veh["nE"], self._veh["nG"]
+        nE, nA = self._veh["nE"], self._veh["nA"]
         self.state_names = (STATE_NAMES_BASE + tuple(f"prop_{e.name}_kg" for e in vehicle.elements)
-                            + tuple(f"delta_{g.name}_{ax}_rad" for g in vehicle.engine_groups for ax in ("pitch", "yaw"))
+                            + tuple(f"delta_{nm}_{ax}_rad" for nm in vehicle.actuator_names for ax in ("pitch", "yaw"))
                             + ("dv_sensed_x_m_s", "dv_sensed_y_m_s", "dv_sensed_z_m_s", "dtheta_x_rad",
                                "dtheta_y_rad", "dtheta_z_rad"))
-        self.nx = 13 + nE + 2 * nG + 6
+        self.nx = 13 + nE + 2 * nA + 6
+        # which command row drives each actuator: its own (commands per actuator) or its group's (per group)
+        self._src_act = np.arange(nA, dtype=np.int64)
+        self._src_grp = np.ascontiguousarray(vehicle.actuator_group)
 
     # -- the run -----------------------------------------------------------------------------
     def run(self, initial: InitialState, t_final: float, wind=None, gust_ned=None, gust_dt: float = 0.1,
@@ -457,7 +473,8 @@ class Simulation:
         earth_p = self.earth.params.copy()
         earth_p[5] = initial.earth_rotation_angle_rad
         # jettison already-empty elements? No: the user's initial state defines what is attached.
-        ucmd = np.zeros((n, max(nG, 1), 2))
+        nA = veh["nA"]
+        ucmd = np.zeros((n, max(nA, 1), 2))
         cut_t = np.full((n, max(nG, 1)), np.inf)
         pm = run_parameters(v, n, multipliers, deltas)
         winds = self.wind if wind is None else wind
@@ -482,9 +499,10 @@ class Simulation:
         ev_n = np.zeros(n, np.int64)
         atm_s, atm_tab = self._atm
         args_tail = (veh["mp_bp"], veh["mp_rows"], veh["mp_n"], veh["el_i"], veh["eg_i"], veh["eg_f"],
-                     veh["ae_mach"], veh["ae_alpha"], veh["ae_tab"], veh["ae_cd"], veh["ae_s"], veh["ae_n"],
+                     veh["ea_i"], veh["ea_f"], veh["ae_mach"], veh["ae_alpha"], veh["ae_tab"], veh["ae_cd"], veh["ae_s"], veh["ae_n"],
                      atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g)
-        out_tail = (veh["mp_bp"], veh["mp_rows"], veh["mp_n"], veh["eg_i"], veh["eg_f"], veh["ae_mach"],
+        out_tail = (veh["mp_bp"], veh["mp_rows"], veh["mp_n"], veh["eg_i"], veh["eg_f"], veh["ea_i"], veh["ea_f"],
+                    veh["ae_mach"],
                     veh["ae_alpha"], veh["ae_tab"], veh["ae_cd"], veh["ae_s"], veh["ae_n"], atm_s, atm_tab,
                     w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG)
         fsw = self.flight_software
@@ -501,7 +519,7 @@ class Simulation:
         y = np.zeros((n, K.NY))
         events: list[dict] = []
         t_end = np.full(n, np.nan)
-        iS = 13 + nE + 2 * nG
+        iS = 13 + nE + 2 * nA
         iD = 13 + nE
         use_par = n >= 4
         advance = K.advance_parallel if use_par else K.advance_serial
@@ -515,7 +533,7 @@ class Simulation:
         # outputs at t = 0, first commands
         outputs(0, self.dt, x, disc, ucmd, pm, y, *out_tail)
         self._t0 = t0
-        cmd = self._fsw_step(fsw, sens, t0, x, y, disc, iS, iD, nE, nG, n, events)
+        cmd = self._fsw_step(fsw, sens, t0, x, y, disc, iS, iD, nA, nG, n, events)
         if cmd is not None:
             self._apply(cmd, ucmd, cut_t, disc, n, nG, 0, events)
         rec_t[0] = t0
@@ -539,7 +557,7 @@ class Simulation:
             if np.count_nonzero(ev_n):
                 self._collect_events(ev, ev_n, events, t_end)
             outputs(k, dt, x, disc, ucmd, pm, y, *out_tail)
-            cmd = self._fsw_step(fsw, sens, t, x, y, disc, iS, iD, nE, nG, n, events)
+            cmd = self._fsw_step(fsw, sens, t, x, y, disc, iS, iD, nA, nG, n, events)
             if cmd is not None:
                 self._apply(cmd, ucmd, cut_t, disc, n, nG, k, events, t_end)
             was_alive, was_all = alive, n_alive == n
@@ -586,12 +604,12 @@ class Simulation:
                          _time.perf_counter() - wall0, x.copy())
 
     # -- helpers -------------------------------------------------------------------------------
-    def _fsw_step(self, fsw, sens, t, x, y, disc, iS, iD, nE, nG, n, events):
+    def _fsw_step(self, fsw, sens, t, x, y, disc, iS, iD, nA, nG, n, events):
         if fsw is None:
             return None
         xc = x.copy()      # one private copy of the truth state; the FrameTruth fields are views of it
         truth = FrameTruth(t, self.fsw_dt, xc[:, 0:3], xc[:, 3:6], xc[:, 6:10], xc[:, 10:13], xc[:, iS:iS + 3],
-                           xc[:, iS + 3:iS + 6], xc[:, iD:iD + 2 * nG].reshape(n, nG, 2),
+                           xc[:, iS + 3:iS + 6], xc[:, iD:iD + 2 * nA].reshape(n, nA, 2),
                            disc[:, 3:3 + nG].astype(bool), y[:, _I_ALT].copy())
         meas = sens.measure(truth)
         cmd = fsw.step(t, meas)
@@ -604,8 +622,14 @@ class Simulation:
             d = cmd.delta_cmd
             if type(d) is not np.ndarray or d.dtype != np.float64:
                 d = np.asarray(d, float)
-            if d.shape != (n, nG, 2):
-                raise ValueError(f"Commands.delta_cmd has shape {d.shape}, expected ({n}, {nG}, 2)")
+            nA = self._veh["nA"]
+            if d.shape == (n, nA, 2):
+                src = self._src_act
+            elif d.shape == (n, nG, 2):
+                src = self._src_grp          # one command per group: every actuator of the group takes it
+            else:
+                raise ValueError(f"Commands.delta_cmd has shape {d.shape}, expected ({n}, {nA}, 2) (per actuator)"
+                                 f" or ({n}, {nG}, 2) (per engine group)")
             t_now = k * self.dt              # kernel time (since the run start)
             on = cmd.engine_on
             if type(on) is not np.ndarray or on.dtype != np.bool_:
@@ -613,7 +637,7 @@ class Simulation:
             if on.shape != (n, nG):
                 on = np.broadcast_to(on, (n, nG))
             # common case in one compiled call: all deflections finite -> copied, engine-off commands booked
-            if not _take_commands(d, on, ucmd, cut_t, t_now):
+            if not _take_commands(d, on, ucmd, cut_t, t_now, src):
                 bad = ~np.all(np.isfinite(d), axis=(1, 2))
                 for i in np.nonzero(bad & (disc[:, 0] == K.RUNNING))[0]:
                     disc[i, 0] = K.ST_NONFINITE
@@ -622,7 +646,7 @@ class Simulation:
                     if t_end is not None:
                         t_end[i] = self._t0 + k * self.dt
                 d = np.where(np.isfinite(d), d, 0.0)
-                ucmd[:, :nG] = d
+                ucmd[:, :nA] = d[:, src]
                 off = ~on
                 cut_t[:, :nG] = np.where(off, np.minimum(cut_t[:, :nG], t_now), cut_t[:, :nG])
             if cmd.cutoff_time_s is not None:

@@ -84,6 +84,12 @@ class EngineGroup:
     ``position_m`` (body frame, from the datum). Mass flow n * mdot_kg_s drawn from ``element``.
     The actuator between commanded and actual deflection is a first-order lag ``actuator_tau_s`` with rate limit
     ``actuator_rate_rad_s``; deflections are limited to +-``gimbal_limit_rad`` about the installed cant.
+
+    Gimbals: ``mounts_m`` None (default): one actuator for the group, its lumped thrust at ``position_m``.
+    ``mounts_m`` (n_engines, 3) [m]: each engine gimbals on its own (same limits and actuator) and thrusts
+    ``1/n_engines`` of the group along its own line through its own mount point, so a differential deflection
+    makes a roll moment. The mount points' centroid must be ``position_m`` (the resultant of equal deflections,
+    which the group-level models use).
     """
 
     name: str
@@ -98,6 +104,7 @@ class EngineGroup:
     gimbal_limit_rad: float = 0.0
     actuator_tau_s: float = 0.05
     actuator_rate_rad_s: float = 0.5
+    mounts_m: np.ndarray | None = None
 
     def __post_init__(self):
         f = f"engine group '{self.name}'"
@@ -113,6 +120,25 @@ class EngineGroup:
         check_range(f"{f}.gimbal_limit_rad", self.gimbal_limit_rad, 0.0, np.pi / 4)
         check_positive(f"{f}.actuator_tau_s", self.actuator_tau_s)
         check_positive(f"{f}.actuator_rate_rad_s", self.actuator_rate_rad_s)
+        if self.mounts_m is not None:
+            mt = check_finite(f"{f}.mounts_m", self.mounts_m)
+            if mt.shape != (int(self.n_engines), 3):
+                raise InputError(f"{f}.mounts_m.shape", mt.shape, f"({int(self.n_engines)}, 3): one mount per engine")
+            off = float(np.max(np.abs(mt.mean(axis=0) - pos)))
+            if off > 1e-6 * max(1.0, float(np.max(np.abs(pos)))):
+                raise InputError(f"{f}.mounts_m (centroid)", mt.mean(axis=0).round(6).tolist(),
+                                 f"the thrust point {pos.round(6).tolist()} m (the resultant of equal deflections)")
+            object.__setattr__(self, "mounts_m", mt)
+
+    @property
+    def n_actuators(self) -> int:
+        """Number of gimbals: n_engines with per-engine mounts, else 1 (lumped)."""
+        return 1 if self.mounts_m is None else int(self.n_engines)
+
+    @property
+    def actuator_positions_m(self) -> np.ndarray:
+        """(n_actuators, 3) mount points [m] (body frame, from the datum)."""
+        return self.position_m[None, :].copy() if self.mounts_m is None else self.mounts_m.copy()
 
     @property
     def isp_vac_s(self) -> float:
@@ -209,6 +235,18 @@ class VehicleModel:
             if e.aero_config_after_jettison >= max(1, len(self.aero_configs)):
                 raise InputError(f"element '{e.name}'.aero_config_after_jettison", e.aero_config_after_jettison,
                                  f"-1..{len(self.aero_configs) - 1}")
+
+    @property
+    def actuator_group(self) -> np.ndarray:
+        """(A,) engine-group index of each actuator (gimbal), in the order of the 6DOF state: the groups in
+        order, each with its ``n_actuators``."""
+        return np.array([g for g, grp in enumerate(self.engine_groups) for _ in range(grp.n_actuators)], np.int64)
+
+    @property
+    def actuator_names(self) -> tuple:
+        """(A,) names: the group's name for a lumped group, '<group> <k>' (k from 1) per engine."""
+        return tuple(grp.name if grp.mounts_m is None else f"{grp.name} {k + 1}"
+                     for grp in self.engine_groups for k in range(grp.n_actuators))
 
     # -- convenience, vectorised mass properties (same formulas as the kernel) --
     def mass_properties(self, prop_kg: np.ndarray, attached: np.ndarray | None = None):

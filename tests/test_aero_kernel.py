@@ -143,7 +143,8 @@ def rk4_case():
 
     def f(t, x):
         K.deriv(t, x, dx, disc, np.zeros((1, 2)), pm, veh["mp_bp"], veh["mp_rows"], veh["mp_n"],
-                veh["eg_i"], veh["eg_f"], veh["ae_mach"], veh["ae_alpha"], veh["ae_tab"], veh["ae_cd"], veh["ae_s"],
+                veh["eg_i"], veh["eg_f"], veh["ea_i"], veh["ea_f"], veh["ae_mach"], veh["ae_alpha"], veh["ae_tab"],
+                veh["ae_cd"], veh["ae_s"],
                 veh["ae_n"], atm_s, atm_tab, w_alt[0], w_ne[0], w_n[0:1], np.zeros((1, 3)), np.array([0, 1.0, 0]),
                 sim.earth.params, 1, 0, work, False, np.empty(1))
         return dx.copy()

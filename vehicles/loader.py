@@ -299,32 +299,44 @@ def _engine_group(F: Fields, element_index: dict[str, int]):
         raise InputError(F.f("gimbal_limit"), F.raw("gimbal_limit"),
                          f">= the installed cant ({need / DEG:g} deg): the nozzle must be able to point along the "
                          "body axis (e.g. after a booster has left)")
-    g = EngineGroup(name=name, element=element_index[el], n_engines=n, thrust_vac_N=tv, mdot_kg_s=mdot,
-                    exit_area_m2=math.pi * d_exit**2 / 4.0, position_m=pos, cant_pitch_rad=cant_p,
-                    cant_yaw_rad=cant_y, gimbal_limit_rad=lim,
-                    actuator_tau_s=F.get("actuator_tau"), actuator_rate_rad_s=F.get("actuator_rate"))
-    comps = []
-    m_eng = F.get("engine_mass")
     ring_r = F.get("ring_radius")
     n_ring = F.get("n_on_ring")
     n_ring = (n if ring_r > 0 else 0) if n_ring is None else n_ring
     if n_ring > n:
         raise InputError(F.f("n_on_ring"), n_ring, f"<= n_engines = {n}")
+    phase = F.get("ring_phase")
+    # engine k's mount (gimbal point): the first n - n_ring on the group's axis, the others on the ring at angle
+    # phase + 2 pi j / n_ring from +z towards +y
+    mounts = np.empty((n, 3))
+    for k in range(n):
+        if k < n - n_ring or n_ring == 0:
+            dy = dz = 0.0
+        else:
+            ang = phase + 2 * math.pi * (k - (n - n_ring)) / n_ring
+            dy, dz = ring_r * math.sin(ang), ring_r * math.cos(ang)
+        mounts[k] = (pos[0], pos[1] + dy, pos[2] + dz)
+    per_engine = F.get("gimbals") == "per_engine"
+    if per_engine and n > 1 and np.max(np.abs(mounts.mean(axis=0) - pos)) > 1e-9 * max(1.0, float(np.max(np.abs(pos)))):
+        raise InputError(F.f("gimbals"), "per_engine",
+                         "a ring of engines centred on the thrust point (n_on_ring = n_engines, or one engine fewer "
+                         "with the centre engine, and n_on_ring >= 2)")
+    g = EngineGroup(name=name, element=element_index[el], n_engines=n, thrust_vac_N=tv, mdot_kg_s=mdot,
+                    exit_area_m2=math.pi * d_exit**2 / 4.0, position_m=pos, cant_pitch_rad=cant_p,
+                    cant_yaw_rad=cant_y, gimbal_limit_rad=lim,
+                    actuator_tau_s=F.get("actuator_tau"), actuator_rate_rad_s=F.get("actuator_rate"),
+                    mounts_m=mounts if per_engine else None)
+    comps = []
+    m_eng = F.get("engine_mass")
     if m_eng > 0:
         L = F.get("engine_length")
-        phase = F.get("ring_phase")
         for k in range(n):
-            if k < n - n_ring or n_ring == 0:
-                dy = dz = 0.0
-            else:
-                ang = phase + 2 * math.pi * (k - (n - n_ring)) / n_ring
-                dy, dz = ring_r * math.sin(ang), ring_r * math.cos(ang)
             comps.append(Component(f"{name} engine {k + 1}", "solid_cylinder", m_eng, pos[0] - L, L, d_exit / 2,
-                                   pos[1] + dy, pos[2] + dz))
+                                   mounts[k, 1], mounts[k, 2]))
     else:
-        for k in ("engine_length", "ring_radius", "n_on_ring", "ring_phase"):
+        for k in ("engine_length",) if per_engine else ("engine_length", "ring_radius", "n_on_ring", "ring_phase"):
             if F.has(k):
-                raise InputError(F.f(k), F.raw(k), "only with engine_mass > 0 (the engines' own mass properties)")
+                raise InputError(F.f(k), F.raw(k), "only with engine_mass > 0 (the engines' own mass properties) "
+                                 "or gimbals = 'per_engine' (the ring of mounts)")
     return g, el, comps
 
 

@@ -121,6 +121,9 @@ ENGINE_GROUP = Schema("engine_group", {
     "ring_radius": Q("length", 0.0, lo=0.0, hi=SIZE),
     "n_on_ring": I(None, lo=0, hi=1000),
     "ring_phase": Q("angle", 0.0, lo=-2 * math.pi, hi=2 * math.pi),
+    "gimbals": S("lumped", choices=("lumped", "per_engine"),
+                 doc="'per_engine': each engine gimbals on its own at its mount (centre, then the ring), so "
+                     "differential deflection rolls; 'lumped': one gimbal for the group's resultant"),
 })
 
 REFERENCE = Schema("reference", {}, extra=Key("any", doc="a published value with its unit"))
