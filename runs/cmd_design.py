@@ -21,12 +21,38 @@ from pathlib import Path
 import numpy as np
 
 
+# PEG update period [s] of the closed-loop 6DOF (``runs.ascent.AscentSetup.peg_update_s``), which a like-for-like
+# prediction models
+SIXDOF_PEG_UPDATE_S = 1.0
+
+
+def site_geocentric_radius(lat_rad: float, alt_m: float = 0.0) -> float:
+    """Distance [m] from the Earth's centre of a point at geodetic latitude lat_rad and height alt_m on WGS-84
+    (the 6DOF's Earth, ``flightsim.earth.Earth.wgs84``)."""
+    from flightsim.earth import Earth
+    e = Earth.wgs84()
+    a, f = float(e.a), float(e.f)
+    e2 = f * (2.0 - f)
+    s, c = math.sin(lat_rad), math.cos(lat_rad)
+    n = a / math.sqrt(1.0 - e2 * s * s)
+    return math.hypot((n + alt_m) * c, (n * (1.0 - e2) + alt_m) * s)
+
+
 def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None, dt=1.0, earth_model="round",
-                peg_dt_s=None, t_peg_s=None, **model_kw):
+                peg_dt_s=None, t_peg_s=None, like_for_like=False, **model_kw):
     """PredictiveModel for a vehicle/mission from the data files. wind_scale None: the mission's design scale;
     t_peg_s / peg_dt_s None: the mission's (PEG engagement by ``Mission.peg_start_time`` at the nominal booster
     separation, the rule the 6DOF flies); model_kw go to PredictiveModel (e.g. phase4_plane, exo_pointing;
-    attitude_reference defaults to the mission's)."""
+    attitude_reference defaults to the mission's).
+
+    like_for_like False (the thesis' set-up, used by the design sweep against Tables 6.1-6.2): a sphere of the
+    mission's (equatorial) radius, phase 4 in the pitch plane, PEG updated every ``peg_update`` of the mission.
+    True (what ``flightsim design`` uses, the model of the 6DOF it is checked against): the sphere through the
+    launch site's geocentric radius on WGS-84 with the insertion radius unchanged (on the equatorial sphere the site
+    lies 6.9 km too far from the Earth's centre: +0.9 % on-orbit mass), phase 4 in 3-D to the plane of the
+    mission's inclination with the plane change and J2 (``phase4_plane='target'``, as ``gnc.ascent_fsw.PegPhase4``
+    targets), and PEG updated every ``SIXDOF_PEG_UPDATE_S`` (the 6DOF's cycle; the mission's 6 s cycle flies the
+    first, cold-start steering for 6 s: -0.65 %)."""
     from flightsim.atmosphere import US76
     from flightsim.earth import Earth
     from flightsim.wind import WindProfile
@@ -44,9 +70,19 @@ def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None
     model_kw.setdefault("attitude_reference", mis.attitude_reference)
     if t_peg_s is None:
         t_peg_s = mis.peg_start_time(separation_time(veh))
+    alt_target = mis.perigee_alt_m
+    if like_for_like:
+        r_site = site_geocentric_radius(mis.lat_rad)
+        earth = Earth("WGS-84 mu, omega, J2 (phase 4); sphere through the site", mis.mu_m3_s2,
+                      mis.earth_radius_m, 0.0, Earth.wgs84().J2, mis.omega_rad_s)
+        model_kw.setdefault("radius_m", r_site)
+        model_kw.setdefault("phase4_plane", "target")
+        alt_target = mis.perigee_radius_m - model_kw["radius_m"]
+        if peg_dt_s is None:
+            peg_dt_s = SIXDOF_PEG_UPDATE_S
     return PredictiveModel(veh, earth=earth, atmosphere=US76(upper="1962"), wind=wind,
                            site=LaunchSite(mis.lat_rad, mis.azimuth_rad),
-                           target=InsertionTarget(mis.perigee_alt_m, mis.insertion_speed_m_s,
+                           target=InsertionTarget(alt_target, mis.insertion_speed_m_s,
                                                   mis.flight_path_angle_rad),
                            dt=dt, earth_model=earth_model, h_tower_m=mis.tower_height_m,
                            t_peg_s=t_peg_s,
@@ -106,7 +142,8 @@ def main(args) -> int:
     mis = load_mission(args.mission)
     qa = mis.q_alpha_limit_Pa_rad if args.qalpha_limit is None else args.qalpha_limit * PSF_DEG
     ws = mis.design_wind_scale if args.wind_scale is None else args.wind_scale
-    model = build_model(args.vehicle, mis, ws, args.wind_profile, dt=args.dt, earth_model=args.earth_model)
+    model = build_model(args.vehicle, mis, ws, args.wind_profile, dt=args.dt, earth_model=args.earth_model,
+                        like_for_like=True)
     problem = DesignProblem(model, args.shape, qa, t_kick_s=None if mis.kick_solve else mis.kick_duration_s,
                             t_kick_guess_s=mis.kick_duration_s)
     problem.objective(problem.lower[None, :])       # compile outside the timed design
@@ -137,6 +174,12 @@ def main(args) -> int:
         "grid_evaluations": res.grid_evaluations,
         "optimizer_status": res.optimizer.status,
         "optimizer_message": res.optimizer.message,
+        "gradient_norm_start": res.optimizer.grad_norm_start,
+        "gradient_norm_final": (res.optimizer.log[-1].grad_norm if res.optimizer.log
+                                else res.optimizer.grad_norm_start),
+        "flight_path_excess_rad2_s": float(problem.evaluate(res.x[None, :]).flight_path_excess[0]),
+        "predictive_model": {"like_for_like": True, "radius_m": model.radius_m,
+                             "phase4_plane": model.phase4_plane, "peg_update_s": model.peg_dt_s},
         "wall_time_s": res.wall_time_s,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))

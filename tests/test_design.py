@@ -28,12 +28,15 @@ def test_design_agrees_with_scipy(problem, designed):
     lo, hi = problem.lower, problem.upper
     rng = hi - lo
     f = lambda z: problem.objective((lo + z * rng)[None])[0] / 1e5
-    ref = minimize(f, (designed.x0 - lo) / rng, method="L-BFGS-B", bounds=[(0, 1)] * 3,
-                   options=dict(eps=1e-4, maxiter=200, ftol=1e-13, gtol=1e-9))
+    # central differences (3-point) for scipy too: across the ridge (curvature 3.5e5 kg/deg^2) a forward step has
+    # a truncation error larger than the gradient near the optimum, and L-BFGS-B then stops 130 kg short
+    ref = minimize(f, (designed.x0 - lo) / rng, method="L-BFGS-B", bounds=[(0, 1)] * 3, jac="3-point",
+                   options=dict(finite_diff_rel_step=1e-5, maxiter=500, ftol=1e-15, gtol=1e-10))
     m_ref = -ref.fun * 1e5
-    # acceptance: 0.05 % in on-orbit mass (the ridge of this objective is flat to a few kg along its length)
-    assert designed.on_orbit_mass_kg == pytest.approx(m_ref, rel=5e-4)
-    assert designed.on_orbit_mass_kg >= m_ref * (1 - 5e-4)
+    # the ridge of this objective is flat to ~1 kg along its length (0.2 deg of theta_f): measured 1.0 kg
+    # (6e-6) between the two optima; 5e-5 (8 kg) is the bound
+    assert designed.on_orbit_mass_kg == pytest.approx(m_ref, rel=5e-5)
+    assert designed.on_orbit_mass_kg >= m_ref * (1 - 5e-5)
     # the optimiser improved on (or kept) its start point
     assert designed.on_orbit_mass_kg >= -problem.objective(designed.x0[None])[0] - 1e-6
 

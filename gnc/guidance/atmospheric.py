@@ -81,6 +81,35 @@ def kick_attitude_s(t_rel, T_kick, theta0, theta_f):
 
 
 @njit(**JIT)
+def kick_accel_s(t_rel, T_kick, theta0, theta_f):
+    """Commanded pitch acceleration [rad/s^2] of the kick (the derivative of ``kick_rate_s``); zero outside
+    (used by the predictive model's moment balance, gnc.planning.predictive).
+
+    Arguments: t_rel time since the kick started [s]; T_kick its duration [s]; theta0 the attitude at its start
+    and theta_f at its end [rad].
+    """
+    if t_rel >= 0.0 and t_rel <= T_kick:
+        w = 2.0 * math.pi / T_kick
+        return (theta_f - theta0) / T_kick * w * math.sin(w * t_rel)
+    return 0.0
+
+
+@njit(**JIT)
+def alpha_primary_s(shape, alpha1, alpha2, a_lim, lim_started, past_max_q):
+    """Angle of attack [rad] the primary mode of the alpha shapes asks for, before load relief: bucket
+    (shape 1): alpha_1 until Q-alpha limiting has begun and Q has passed its maximum, then alpha_2; new alpha
+    (shape 2): the limit a_lim itself with the sign of alpha_1. The one source of the law for the flight
+    software (``steer_with_load_relief``) and the predictive model (``gnc.planning.predictive``).
+
+    Arguments: shape (SHAPES code, 1 or 2); alpha1, alpha2 [rad]; a_lim the Q-alpha limit [rad]
+    (``alpha_limit_s``); lim_started: the limit has bound; past_max_q: Q is below its maximum so far.
+    """
+    if shape == 1:
+        return alpha2 if (lim_started and past_max_q) else alpha1
+    return (1.0 if alpha1 >= 0 else -1.0) * a_lim
+
+
+@njit(**JIT)
 def alpha_limit_s(qalpha_limit, q_hat, alpha_max):
     """``alpha_lim = QA_lim / Q_hat`` [rad] (eq. 3.7), capped at alpha_max (Q_hat -> 0 at lift-off, in vacuum).
 
@@ -242,10 +271,8 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
         a_lim = min(a_lim, p.alpha_sep)
     if p.shape == 0:
         e_prim = p.accel_gain * est.e_acc
-    elif p.shape == 1:
-        e_prim = (p.alpha2 if (s.lim_started and q_hat < s.q_max) else p.alpha1) - alpha_hat
     else:
-        e_prim = (1.0 if p.alpha1 >= 0 else -1.0) * a_lim - alpha_hat
+        e_prim = alpha_primary_s(p.shape, p.alpha1, p.alpha2, a_lim, s.lim_started, q_hat < s.q_max) - alpha_hat
     e_lr, clip = load_relief_s(alpha_hat, e_prim, a_lim)
     active = clip and steer
     if p.shape == 1 and active:

@@ -31,7 +31,7 @@ import numpy as np
 from flightsim.constants import DEG
 from flightsim.errors import InputError, check_positive, check_range
 
-from .optimizer import OptimizeResult, minimize_cg
+from .optimizer import OptimizeResult, hessian_preconditioner, minimize_cg
 from .predictive import PlanarState, PredictiveModel, PredictiveResult, profile_rows
 
 SHAPES = ("bucket", "new_alpha")
@@ -52,7 +52,14 @@ class DesignProblem:
 
     t_kick_s: None (the thesis): solved for every parameter set so that the pitch-over ends at alpha_1
     (``gnc.planning.predictive.profile_rows`` with t_kick_s <= 0; ``t_kick_guess_s`` is the search's first guess);
-    a number (default 8 s): that fixed duration."""
+    a number (default 8 s): that fixed duration.
+
+    flight_path_weight [kg / (rad^2 s)]: flyability constraint, a penalty ``w * E`` added to the objective with E
+    the integral over phase 3 of the squared excess of the Earth-relative flight-path angle over the model's
+    ``gamma_max_rad`` (90 deg: the trajectory must not tilt back past the vertical; near there the predictive
+    model and the 6DOF fall to opposite sides, a design the 6DOF cannot fly). 1e7: one degree of excess held for
+    one second costs 3 t, far more than any mass gained; zero for every trajectory that respects the bound, so the
+    optimum of a feasible design is unchanged. 0 switches it off."""
     model: PredictiveModel
     shape: str = "bucket"
     qalpha_limit_Pa_rad: float = 2750.0 * DEG * 47.88025898033584
@@ -62,6 +69,7 @@ class DesignProblem:
     lower: np.ndarray | None = None
     upper: np.ndarray | None = None
     state: PlanarState | None = None
+    flight_path_weight: float = 1e7
 
     def __post_init__(self):
         if self.shape not in SHAPES:
@@ -97,8 +105,9 @@ class DesignProblem:
         return self.model.run(self.rows(X), self.state, record=record)
 
     def objective(self, X) -> np.ndarray:
-        """Batch objective F = -m_f [kg] (eq. 5.1)."""
-        return -self.evaluate(X).on_orbit_mass_kg
+        """Batch objective F = -m_f [kg] (eq. 5.1) plus the flyability penalty (``flight_path_weight``)."""
+        r = self.evaluate(X)
+        return -r.on_orbit_mass_kg + self.flight_path_weight * r.flight_path_excess
 
 
 @dataclass(frozen=True)
@@ -196,16 +205,23 @@ def start_grid(problem: DesignProblem, n_starts: int = 1):
     return starts, G.shape[0]
 
 
-def design_trajectory(problem: DesignProblem, x0=None, *, n_starts: int = 2, step: float = 1e-3,
-                      gtol: float = 1e-3, ftol: float = 1e-9, xtol: float = 1e-6, max_iter: int = 40,
-                      callback=None) -> DesignResult:
+def design_trajectory(problem: DesignProblem, x0=None, *, n_starts: int = 2, step: float = 1e-4,
+                      gtol: float = 1e-3, ftol: float = 0.0, xtol: float = 0.0, max_iter: int = 200,
+                      gtol_rel: float = 1e-4, difference: str = "central", precondition: bool = True,
+                      f_noise: float = 0.01, callback=None) -> DesignResult:
     """Maximise the predicted on-orbit mass over the shape parameters (Polak-Ribiere CG, thesis ch. 5).
 
     x0: start [rad] (default: the best points of the coarse grid, one per theta_f value, ``n_starts`` of them;
     the best optimum is kept -- the objective is a narrow ridge that is flat along its length, so one start can
-    stop short on it). step: relative difference step (0.001, eq. 5.44; scaled by the bound range of each
-    parameter). gtol [kg per bound range], ftol (relative), xtol (fraction of the bound range): the optimiser's
-    convergence tests. ``iterations`` and ``function_evaluations`` of the result count all starts.
+    stop short on it). step: relative difference step (scaled by the bound range of each parameter; 1e-4 with
+    central differences: across the ridge (curvature 3.5e5 kg/deg^2 in theta_f / alpha_1) the thesis' forward 1e-3
+    step has a truncation error of ~1e3 kg/deg, larger than the gradient near the optimum). gtol [kg per bound
+    range], gtol_rel (stop when the gradient has fallen to gtol_rel times its start value, 1e-4: a 1e4 reduction),
+    ftol (relative), xtol (fraction of the bound range): the optimiser's convergence tests (ftol and xtol off by
+    default, so that the run stops on the gradient). precondition: the CG is preconditioned by the inverse of a
+    difference Hessian at each start point (``optimizer.hessian_preconditioner``, one batched call). f_noise [kg]:
+    the objective's noise level (table-node kinks inside integration steps: ~0.01 kg, 6e-8 relative), below which
+    the line search follows the slope. ``iterations`` and ``function_evaluations`` count all starts.
     """
     t0 = time.perf_counter()
     ngrid = 0
@@ -219,8 +235,14 @@ def design_trajectory(problem: DesignProblem, x0=None, *, n_starts: int = 2, ste
     fev = 0
     for s in starts:
         s = np.clip(s, problem.lower, problem.upper)
+        M = None
+        if precondition:
+            M, _H = hessian_preconditioner(problem.objective, s, problem.lower, problem.upper,
+                                           step * (problem.upper - problem.lower))
+            fev += 2 * s.size ** 2 + 1
         r = minimize_cg(problem.objective, s, problem.lower, problem.upper, step=step, gtol=gtol, ftol=ftol,
-                        xtol=xtol, max_iter=max_iter, callback=callback)
+                        xtol=xtol, max_iter=max_iter, difference=difference, precondition=M, f_noise=f_noise,
+                        gtol_rel=gtol_rel, callback=callback)
         iters += r.iterations
         fev += r.function_evaluations
         if best is None or r.f < best[0].f:

@@ -23,7 +23,8 @@ Algorithm (Figure 5.3):
 
 Convergence tests (any one stops the iteration, ``status`` says which):
 
-1. ``max_j |g_j s_j| <= gtol`` on the projected gradient scaled by the parameter scales ``s`` (status 0);
+1. ``max_j |g_j s_j| <= max(gtol, gtol_rel |g_0|)`` on the projected gradient scaled by the parameter scales ``s``
+   (status 0);
 2. ``2 |F_k - F_{k+1}| <= ftol (|F_k| + |F_{k+1}| + 1e-30)`` on two consecutive iterations (status 1);
 3. ``max_j |x_{k+1,j} - x_{k,j}| / s_j <= xtol`` (status 2);
 4. ``max_iter`` iterations or ``max_fev`` function evaluations (status 3, not converged);
@@ -82,6 +83,7 @@ class OptimizeResult:
     message: str
     log: tuple = field(default_factory=tuple)
     wall_time_s: float = 0.0
+    grad_norm_start: float = float("nan")   # scaled projected gradient at the start point (inf-norm)
 
     @property
     def success(self) -> bool:
@@ -165,7 +167,8 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
                 scale=None, step: float = 1e-3, difference: str = "forward", jac=None,
                 gtol: float = 1e-6, ftol: float = 1e-10, xtol: float = 1e-9, max_iter: int = 200,
                 max_fev: int = 100_000, line_slope_tol: float = 0.05, max_line_iter: int = 12,
-                initial_step: float | None = None, callback=None) -> OptimizeResult:
+                initial_step: float | None = None, precondition=None, f_noise: float = 0.0,
+                gtol_rel: float = 0.0, callback=None) -> OptimizeResult:
     """Minimise ``fun`` inside the box ``[lower, upper]`` with a bounded Polak-Ribiere conjugate gradient.
 
     fun:        batch objective, ``fun(X) -> F``, X (N, n), F (N,).
@@ -179,6 +182,18 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
     line_slope_tol: the line search stops when ``|DF(eta)| <= line_slope_tol |DF(0)|``.
     initial_step: first trial ``eta`` of the first line search, in units of the scaled step (default 0.1 of the
                   scaled box, limited by eq. 5.34).
+    precondition: optional (n, n) symmetric positive definite matrix M (an approximate inverse Hessian, e.g. from
+                  ``hessian_preconditioner``): preconditioned Polak-Ribiere, ``p = -M g`` on the free components,
+                  ``beta = (g_k - g_{k-1})^T M g_k / (g_{k-1}^T M g_{k-1})``. On a narrow curved ridge (the trajectory
+                  objective: curvatures 0.5 to 3.5e5 kg/deg^2) the unpreconditioned directions zig-zag across it
+                  with steps below the resolution of the difference gradient; with M the ridge becomes round.
+    gtol_rel:     the gradient test also passes when the scaled projected gradient is below gtol_rel times its
+                  value at the start point (a reduction by 1/gtol_rel).
+    f_noise:      absolute noise level of F (>= 0; 0: exact). Close to the optimum the decrease along a good
+                  direction falls below it, so a decrease cannot be seen in the values while the gradient (central
+                  differences average the noise over 2h) is still meaningful. With f_noise > 0, when the values
+                  give no bracket the line search looks for the zero of the directional derivative instead
+                  (secant on DF, safeguarded by bisection), and a step is accepted if F rises by less than f_noise.
     callback:   called with each IterationRecord.
     """
     t_start = time.perf_counter()
@@ -206,10 +221,29 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
     ev.scale = scale
     ev.rel_step = step if jac is None else 0.0
 
+    Mpre = None
+    if precondition is not None:
+        Mpre = np.asarray(precondition, float).reshape(n, n)
+        if not np.all(np.isfinite(Mpre)) or np.any(np.linalg.eigvalsh(0.5 * (Mpre + Mpre.T)) <= 0):
+            raise InputError("precondition", "matrix", "a finite symmetric positive definite (n, n) matrix")
+        Mpre = 0.5 * (Mpre + Mpre.T)
+
+    def pre(v, act):
+        """M v on the free components (components held at a bound stay zero)."""
+        if Mpre is None:
+            return v.copy()
+        free = np.ones(n, bool)
+        free[act] = False
+        out = np.zeros(n)
+        out[free] = Mpre[np.ix_(free, free)] @ v[free]
+        return out
+
     fx, g = ev.fg(x)
     log: list[IterationRecord] = []
     gp, active = _projected(g, x, lower, upper)
-    p = -gp
+    p = -pre(gp, active)
+    g0_norm = float(np.max(np.abs(gp * scale))) if n else 0.0
+    gtol = max(gtol, gtol_rel * g0_norm)
     g_prev = None
     beta = 0.0
     status = 3
@@ -230,7 +264,7 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
             break
         dphi0 = float(g @ p)
         if not dphi0 < 0:                       # not a descent direction: restart
-            p = -gp
+            p = -pre(gp, active)
             dphi0 = float(g @ p)
             since_restart = 0
         emax = _eta_max(x, p, lower, upper)
@@ -240,8 +274,8 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
             eta_guess = (initial_step if initial_step is not None else 0.1) / pn
         B0 = min(eta_guess, emax / (3.0 - GR)) if math.isfinite(emax) else eta_guess   # eq. 5.34
         eta, f_new, g_new, nls = _line_search(ev, x, p, fx, dphi0, B0, emax, lower, upper,
-                                              line_slope_tol, max_line_iter)
-        if eta <= 0 or not f_new < fx:
+                                              line_slope_tol, max_line_iter, f_noise)
+        if eta <= 0 or not f_new < fx + f_noise:
             failures += 1
             if failures >= 3:
                 status = 4
@@ -259,7 +293,7 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
                 ev.central = False
                 gp, active = _projected(g, x, lower, upper)
                 failures = 2
-            p = -gp            # retry with (projected) steepest descent
+            p = -pre(gp, active)   # retry with (projected, preconditioned) steepest descent
             since_restart = 0
             eta_guess = None
             continue
@@ -273,13 +307,14 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
         gp_new, active_new = _projected(g, x, lower, upper)
         # Polak-Ribiere (eq. 5.20) on the projected gradients, PR+ and restarts
         gpp, _ = _projected(g_prev, x, lower, upper)
-        den = float(gpp @ gpp)
-        beta = max(0.0, float((gp_new - gpp) @ gp_new) / den) if den > 0 else 0.0
+        zn = pre(gp_new, active_new)
+        den = float(gpp @ pre(gpp, active_new))
+        beta = max(0.0, float((gp_new - gpp) @ zn) / den) if den > 0 else 0.0
         since_restart += 1
         if since_restart >= n or not np.array_equal(active_new, active):
             beta = 0.0
             since_restart = 0
-        p_new = -gp_new + beta * p
+        p_new = -zn + beta * p
         frozen = np.zeros(n, bool)
         frozen[active_new] = True
         p_new[frozen] = 0.0
@@ -308,12 +343,84 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
     assert np.all(x >= lower) and np.all(x <= upper)
     return OptimizeResult(x=x, f=float(fx), grad=g, iterations=max(it, 0), function_evaluations=ev.nfev,
                           batch_calls=ev.ncall, status=status, message=STATUS_MESSAGES[status], log=tuple(log),
-                          wall_time_s=time.perf_counter() - t_start)
+                          wall_time_s=time.perf_counter() - t_start, grad_norm_start=g0_norm)
 
 
-def _line_search(ev: _Counter, x, p, f0, d0, B, emax, lower, upper, slope_tol, max_iter):
+def hessian_preconditioner(fun, x, lower, upper, h, rel_floor: float = 1e-6):
+    """(M, H): M = an SPD approximate inverse of the Hessian H of the batch objective ``fun`` at x, from central
+    second differences with steps h (n,) (one batched call of 2n^2 + 1 points, kept inside the bounds by stepping
+    inwards), symmetrised; eigenvalues replaced by max(|lambda|, rel_floor max|lambda|) so that M is positive
+    definite even where H is indefinite or its small eigenvalues are below the noise of the differences."""
+    x = np.asarray(x, float).reshape(-1)
+    n = x.size
+    h = np.asarray(h, float).reshape(n).copy()
+    h = np.where(x + h > upper, -h, h)
+    h = np.where(x - h < lower, np.abs(h), h)
+    E = np.eye(n)
+    pts = [x]
+    for i in range(n):
+        for j in range(n):
+            for si in (1.0, -1.0):
+                for sj in (1.0, -1.0):
+                    pts.append(x + si * h[i] * E[i] + sj * h[j] * E[j])
+    P = np.clip(np.array(pts), lower, upper)
+    F = np.asarray(fun(P), float).reshape(-1)
+    H = np.zeros((n, n))
+    k = 1
+    for i in range(n):
+        for j in range(n):
+            fpp, fpm, fmp, fmm = F[k:k + 4]
+            k += 4
+            H[i, j] = (fpp - fpm - fmp + fmm) / (4.0 * h[i] * h[j])
+    H = 0.5 * (H + H.T)
+    w, V = np.linalg.eigh(H)
+    wa = np.abs(w)
+    wf = np.maximum(wa, rel_floor * max(float(wa.max()), 1e-300))
+    return (V / wf) @ V.T, H
+
+
+def _slope_search(ev, point, p, d0, B, emax, slope_tol, max_iter):
+    """Zero of DF(eta) = g(x + eta p)^T p on [0, emax] from DF(0) = d0 < 0 (for objectives whose values are too
+    noisy to bracket): expand from B until DF >= 0, then secant on DF safeguarded by bisection. Returns
+    (eta, F, grad) of the point with the smallest |DF|."""
+    lo, dlo = 0.0, d0
+    hi = min(B, emax)
+    fh, gh = ev.fg(point(hi))
+    dhi = float(gh @ p)
+    best = (abs(dhi), hi, fh, gh)
+    for _ in range(30):
+        if dhi >= 0 or hi >= emax:
+            break
+        lo, dlo = hi, dhi
+        hi = min(emax, 2.0 * hi)
+        fh, gh = ev.fg(point(hi))
+        dhi = float(gh @ p)
+        if abs(dhi) < best[0]:
+            best = (abs(dhi), hi, fh, gh)
+    if dhi < 0:
+        return hi, fh, gh
+    for _ in range(max_iter):
+        if best[0] <= slope_tol * abs(d0):
+            break
+        w = hi - lo
+        T = lo - dlo * w / (dhi - dlo) if dhi != dlo else 0.5 * (lo + hi)
+        if not (lo + 0.05 * w < T < hi - 0.05 * w):
+            T = 0.5 * (lo + hi)
+        fT, gT = ev.fg(point(T))
+        dT = float(gT @ p)
+        if abs(dT) < best[0]:
+            best = (abs(dT), T, fT, gT)
+        if dT < 0:
+            lo, dlo = T, dT
+        else:
+            hi, dhi = T, dT
+    return best[1], best[2], best[3]
+
+
+def _line_search(ev: _Counter, x, p, f0, d0, B, emax, lower, upper, slope_tol, max_iter, f_noise=0.0):
     """Minimise phi(eta) = F(x + eta p) on [0, emax]. Returns (eta, F, grad at eta, parameter sets used)."""
     n0 = ev.nfev
+    B_first = B
 
     scale = ev.scale
     pscale = float(np.max(np.abs(p / scale)))
@@ -334,6 +441,9 @@ def _line_search(ev: _Counter, x, p, f0, d0, B, emax, lower, upper, slope_tol, m
         fB = fval(B)
         shrink += 1
         if shrink > 60 or B * pscale < 0.1 * ev.rel_step:
+            if f_noise > 0:                        # values too noisy to bracket: follow the slope
+                eb, fb, gb = _slope_search(ev, point, p, d0, B_first, emax, slope_tol, max_iter)
+                return eb, fb, gb, ev.nfev - n0
             return 0.0, f0, None, ev.nfev - n0     # no decrease above the difference-gradient resolution
         if fB < fA:
             break

@@ -64,6 +64,7 @@ from numba import njit
 
 from flightsim.constants import FT
 from flightsim.errors import InputError, check_range
+from gnc.guidance import atmospheric as _ga
 from gnc.guidance import peg_kernel as _pk
 
 JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
@@ -76,7 +77,7 @@ SHAPE_NEW_ALPHA = 1
 
 # configuration vector
 (C_MU, C_R, C_OMN, C_FLAT, C_HTOWER, C_TPEG, C_DT, C_DTL, C_RT, C_VT, C_GT, C_TMAX, C_PEGDT, C_THRREF,
- C_UPERP, C_EXOPT, C_P4PLANE, C_VFULL, C_LAT, C_AZ, C_INCL, C_J2, C_AEQ) = range(23)
+ C_UPERP, C_EXOPT, C_P4PLANE, C_VFULL, C_LAT, C_AZ, C_INCL, C_J2, C_AEQ, C_GMAX) = range(24)
 
 # recorded channels
 REC_NAMES = ("t_s", "downrange_m", "alt_m", "v_m_s", "gamma_rad", "theta_rad", "alpha_rad", "delta_rad",
@@ -266,29 +267,21 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
     if phase == 1:
         th_loc = 0.5 * math.pi
     elif phase == 2:
-        Tk = pr[P_TKICK]
+        # the flight software's kick law (gnc.guidance.atmospheric, one source): attitude, rate, acceleration
         tau = t - t_kick0
-        if tau > Tk:
-            tau = Tk
-        Dth = 0.5 * math.pi - pr[P_THETA_F]
-        w2 = 2.0 * math.pi / Tk
-        th_loc = 0.5 * math.pi - Dth * (tau / Tk - math.sin(w2 * tau) / (2.0 * math.pi))
-        thd = -Dth / Tk * (1.0 - math.cos(w2 * tau))
-        thdd = -Dth / Tk * w2 * math.sin(w2 * tau)
+        th_loc = _ga.kick_attitude_s(tau, pr[P_TKICK], 0.5 * math.pi, pr[P_THETA_F])
+        thd = _ga.kick_rate_s(tau, pr[P_TKICK], 0.5 * math.pi, pr[P_THETA_F])
+        thdd = _ga.kick_accel_s(tau, pr[P_TKICK], 0.5 * math.pi, pr[P_THETA_F])
     elif phase == 3:
-        # alpha_lim = min(QA_lim / Q, alpha_max); bucket: alpha_1 until limiting has begun, then alpha_2;
-        # new alpha: alpha_lim with the sign of alpha_1; always clipped to +-alpha_lim (gnc.guidance.atmospheric)
-        alim = pr[P_QALIM] / qbar if qbar > 1e-9 else 1e9
-        if alim > pr[P_AMAX]:
-            alim = pr[P_AMAX]
-        if pr[P_SHAPE] == SHAPE_BUCKET:
-            ac = pr[P_ALPHA2] if lim_started else pr[P_ALPHA1]
-        else:
-            ac = alim if pr[P_ALPHA1] >= 0.0 else -alim
-        if ac > alim:
-            ac = alim
-        if ac < -alim:
-            ac = -alim
+        # the flight software's angle-of-attack law (gnc.guidance.atmospheric, one source): alpha_lim =
+        # min(QA_lim / Q, alpha_max); bucket: alpha_1 until limiting has begun and Q has passed its maximum, then
+        # alpha_2; new alpha: alpha_lim with the sign of alpha_1; clipped to +-alpha_lim (load relief). lim_started
+        # is the latch code here: 0 not limited yet, 1 limited, 2 limited and past maximum Q (the events are located
+        # inside the step by the driver)
+        alim = _ga.alpha_limit_s(pr[P_QALIM], qbar, pr[P_AMAX])
+        ac = _ga.alpha_primary_s(1 if pr[P_SHAPE] == SHAPE_BUCKET else 2, pr[P_ALPHA1], pr[P_ALPHA2], alim,
+                                 lim_started >= 1, lim_started >= 2)
+        ac = ac + _ga.load_relief_s(ac, 0.0, alim)[0]
         diag[13] = alim
         th_loc = gam_a + ac
     else:
@@ -407,6 +400,47 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
     return aX, aZ
 
 
+@njit(**JIT)
+def _kink_q(pr, lim_started):
+    """Dynamic pressure [Pa] at which the phase-3 angle-of-attack command has a kink: the commanded alpha (bucket:
+    alpha_1 until maximum Q has passed after limiting began (latch code lim_started 2), alpha_2 after; new alpha:
+    alpha_max) meets the limit
+    ``Qalpha_lim / Q`` (the clip begins or ends there; for the bucket before limiting, the alpha_1 -> alpha_2
+    switch). The limit is also capped at alpha_max, so the threshold uses min(|alpha_cmd|, alpha_max)."""
+    if pr[P_SHAPE] == SHAPE_BUCKET:
+        a = abs(pr[P_ALPHA2]) if lim_started >= 2 else abs(pr[P_ALPHA1])
+    else:
+        a = pr[P_AMAX]
+    if a > pr[P_AMAX]:
+        a = pr[P_AMAX]
+    if a <= 0.0:
+        return 1e30
+    return pr[P_QALIM] / a
+
+
+@njit(**JIT)
+def _q_and_rate(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, limc, cfgi, steer,
+                mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag):
+    """Dynamic pressure [Pa] and its time derivative [Pa/s] at a state: the derivative by a central difference
+    along the state's own rate (+-0.01 s: error 1.7e-5 s^2 times d3q/dt3, a smooth function of the state)."""
+    aX, aZ = _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, limc, cfgi, steer,
+                  mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                  atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+    q = diag[3]
+    e = 0.01
+    _rhs(t + e, X + e * VX, Z + e * VZ, VX + e * aX, VZ + e * aZ, prop, att, phase, flat, pr, cfg, t_kick0, limc,
+         cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+         atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+    qp = diag[3]
+    _rhs(t - e, X - e * VX, Z - e * VZ, VX - e * aX, VZ - e * aZ, prop, att, phase, flat, pr, cfg, t_kick0, limc,
+         cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+         atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+    qm = diag[3]
+    diag[3] = q
+    return q, (qp - qm) / (2.0 * e)
+
+
 # ----------------------------------------------------------------------------- PEG (planar, point mass)
 @njit(**JIT)
 def _burn_segments(prop, att, mp_bp, mp_rows, mp_n, eg_el, eg_f, el_jett, mp, Tg, on, seg):
@@ -512,8 +546,8 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                    record, rec, nrec, out):
     """Run every parameter row. init (N, 9): [t, X, Z, VX, VZ, phase, limiting_started, flat, t_kick_start] in the
     kernel frame;
-    out (N, 5): [on-orbit mass, status, t_final, velocity residual, kick duration flown (solved when the row's
-    P_TKICK <= 0: -P_TKICK is the first guess, 0 the default guess)]."""
+    out (N, 6): [on-orbit mass, status, t_final, velocity residual, kick duration flown (solved when the row's
+    P_TKICK <= 0: -P_TKICK is the first guess, 0 the default guess), flight-path excess [rad^2 s]]."""
     N = params.shape[0]
     nE = mp_n.shape[0]
     nG = eg_el.shape[0]
@@ -592,11 +626,24 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
         phase = int(init[i, 5])
         lim_started = init[i, 6] > 0.5
         fold = phase == 4          # a run started in phase 4 gets the phase-4 plane treatment at once
-        switch_next = False
-        q_last = -1.0
-        dt_last = 0.0
-        have_saved = False
+        pen = 0.0
+        sv_pen = 0.0
+        g_rel0 = 0.0
+        ev_active = False          # phase-3 event search in progress (``_kink_q``, maximum Q)
+        ev_kind = 0
+        ev_qd0 = 0.0
+        limc = 1 if lim_started else 0
+        ev_dt = 0.0
+        ev_q0 = 0.0
+        ev_qk = 0.0
+        ev_lo = 0.0
+        ev_flo = 0.0
+        ev_hi = 0.0
+        ev_fhi = 0.0
+        ev_side = 0
+        ev_it = 0
         sv_cfgi = 0
+        sv_rec = 0
         flat = init[i, 7] > 0.5
         t_kick0 = init[i, 8]
         for e in range(nE):
@@ -630,7 +677,7 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                 # f(T) = alpha(end of kick) - alpha target; safeguarded secant on T in [KICK_MIN_S, KICK_MAX_S],
                 # each trial re-flies phase 2 from the state saved at tower clearance (phase 1 does not depend
                 # on T). ks = [T_prev, f_prev, T_lo, f_lo, T_hi, f_hi, have_lo, have_hi]
-                _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cf, t_kick0, lim_started, cfgi, steer,
+                _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cf, t_kick0, limc, cfgi, steer,
                      mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                      atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
                 if pr[P_SHAPE] == SHAPE_BUCKET:
@@ -742,62 +789,36 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                 rem = cf[C_TPEG] - t
                 if rem < dt:
                     dt = rem
-                if pr[P_SHAPE] == SHAPE_BUCKET and not lim_started:
-                    # Q-alpha limiting begins when Q reaches QA_lim/|alpha_1|. The step is ended there, so that
-                    # the alpha_1 -> alpha_2 switch time is a continuous function of the parameters instead of
-                    # jumping by whole steps: predicted from the Q trend of the last step; if the crossing still
-                    # falls inside a step, that step is redone from its saved start, cut at the crossing
-                    # interpolated between the Q values at its two ends.
-                    if switch_next:
-                        lim_started = True
-                    else:
-                        _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cf, t_kick0, lim_started, cfgi, steer,
-                             mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
-                             atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
-                        qn = diag[3]
-                        a1 = abs(pr[P_ALPHA1])
-                        qs = pr[P_QALIM] / a1 if a1 > 0.0 else 1e30
-                        if a1 >= diag[13]:
-                            if have_saved and q_last < qs and qn > q_last:
-                                # roll back to the start of the last step and end it at the crossing
-                                t = sv[0]
-                                X = sv[1]
-                                Z = sv[2]
-                                VX = sv[3]
-                                VZ = sv[4]
-                                for e in range(nE):
-                                    prop[e] = sv_prop[e]
-                                    att[e] = sv_att[e]
-                                cfgi = sv_cfgi
-                                dt = dt_last * (qs - q_last) / (qn - q_last)
-                                if dt < 1e-6:
-                                    dt = 1e-6
-                                switch_next = True
-                                have_saved = False
-                                if record and nrec[i] > 0:
-                                    nrec[i] -= 1
-                            else:
-                                lim_started = True
-                        else:
-                            if q_last >= 0.0 and dt_last > 0.0:
-                                qd = (qn - q_last) / dt_last
-                                if qd > 0.0 and qn + qd * dt >= qs:
-                                    dt = (qs - qn) / qd
-                                    if dt < 1e-6:
-                                        dt = 1e-6
-                                    switch_next = True
-                            sv[0] = t
-                            sv[1] = X
-                            sv[2] = Z
-                            sv[3] = VX
-                            sv[4] = VZ
-                            for e in range(nE):
-                                sv_prop[e] = prop[e]
-                                sv_att[e] = att[e]
-                            sv_cfgi = cfgi
-                            have_saved = True
-                            q_last = qn
-                            dt_last = dt
+                # Kinks of the angle-of-attack command (the bucket's alpha_1 -> alpha_2 switch where Q-alpha
+                # limiting begins, and every later start or end of the clip |alpha| <= Qalpha_lim / Q) happen where Q
+                # crosses a threshold q_k (``_kink_q``). A step that crosses it is redone from its saved start with
+                # the step length solved (Illinois regula falsi on Q(end of step) - q_k, to 1e-11 relative) so that the
+                # kink falls on a step boundary: the switch time and the state are then smooth functions of the
+                # parameters, with no integer-step quantisation.
+                if ev_active:
+                    dt = ev_dt
+                else:
+                    ev_q0, ev_qd0 = _q_and_rate(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cf, t_kick0, limc, cfgi, steer,
+                         mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                         atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+                    ev_qk = _kink_q(pr, limc)
+                    if pr[P_SHAPE] == SHAPE_BUCKET and limc == 0 and ev_q0 >= ev_qk:
+                        limc = 1                    # already limited at the start of phase 3 (or at a boundary)
+                        ev_qk = _kink_q(pr, limc)
+                    if pr[P_SHAPE] == SHAPE_BUCKET and limc == 1 and ev_qd0 < 0.0:
+                        limc = 2                    # limited with Q already past its maximum
+                        ev_qk = _kink_q(pr, limc)
+                    sv[0] = t
+                    sv[1] = X
+                    sv[2] = Z
+                    sv[3] = VX
+                    sv[4] = VZ
+                    for e in range(nE):
+                        sv_prop[e] = prop[e]
+                        sv_att[e] = att[e]
+                    sv_cfgi = cfgi
+                    sv_pen = pen
+                    sv_rec = nrec[i] if record else 0
             if phase == 1 and az_last > 0.0:
                 # cut at tower clearance (constant vertical acceleration over the step)
                 if flat:
@@ -921,7 +942,7 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                     nn = math.sqrt(p_u[0, 0] * p_u[0, 0] + p_u[0, 2] * p_u[0, 2])
                     steer[0] = p_u[0, 0] / nn
                     steer[1] = p_u[0, 2] / nn
-                aX, aZ = _rhs(t + ts, Xs, Zs, VXs, VZs, p1, att, phase, flat, pr, cf, t_kick0, lim_started,
+                aX, aZ = _rhs(t + ts, Xs, Zs, VXs, VZs, p1, att, phase, flat, pr, cf, t_kick0, limc,
                               cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab,
                               ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
                 if s == 0 and phase == 3:
@@ -967,12 +988,14 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                 kVZ[s] = aZ
                 kY[s] = VYs
                 kVY[s] = aY
+                if s == 0:
+                    g_rel0 = diag[8]
                 if record and s == 0:
                     diag[17] = Y
                     diag[18] = VY
                     j = nrec[i]
                     if j < rec.shape[1]:
-                        _store(rec, i, j, t, X, Z, flat, R, diag, phase, pr, 1.0 if lim_started else 0.0)
+                        _store(rec, i, j, t, X, Z, flat, R, diag, phase, pr, 1.0 if limc >= 1 else 0.0)
                         nrec[i] = j + 1
             if phase == 1:
                 # net vertical acceleration at the step start, for the tower-clearance cut of the next step
@@ -996,6 +1019,78 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                         att[e] = 0
                         if el_cfg[e] >= 0:
                             cfgi = el_cfg[e]
+            if phase == 3 and g_rel0 > cf[C_GMAX]:
+                # flyability: Earth-relative flight path past gamma_max (tilting back past the vertical) is
+                # penalised, a smooth measure (integral of the squared excess [rad^2 s]) returned beside the mass
+                pen += dt * (g_rel0 - cf[C_GMAX]) ** 2
+            if phase == 3 and ev_qk > 0.0:
+                q1, qd1 = _q_and_rate(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cf, t_kick0, limc, cfgi, steer,
+                                      mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                                      atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+                redo = False
+                if ev_active:
+                    f1 = q1 - ev_qk if ev_kind == 0 else qd1
+                    ftol = 1e-11 * ev_qk if ev_kind == 0 else 1e-9 * ev_qk
+                    if abs(f1) <= ftol or ev_it >= 60 or ev_hi - ev_lo <= 1e-13:
+                        ev_active = False       # converged: the event is at the end of this step
+                        if ev_kind == 0 and pr[P_SHAPE] == SHAPE_BUCKET and limc == 0:
+                            limc = 1            # Q-alpha limiting begins
+                        elif ev_kind == 1:
+                            limc = 2            # maximum Q passed (bucket: alpha_1 -> alpha_2)
+                    else:
+                        if (f1 > 0.0) == (ev_fhi > 0.0):
+                            ev_hi = dt
+                            ev_fhi = f1
+                            if ev_side == 1:
+                                ev_flo *= 0.5
+                            ev_side = 1
+                        else:
+                            ev_lo = dt
+                            ev_flo = f1
+                            if ev_side == -1:
+                                ev_fhi *= 0.5
+                            ev_side = -1
+                        redo = True
+                else:
+                    # which event falls inside the step (the earlier one by linear interpolation)
+                    fa0 = ev_q0 - ev_qk
+                    fa1 = q1 - ev_qk
+                    cross_a = abs(fa0) > 1e-9 * ev_qk and (fa0 > 0.0) != (fa1 > 0.0)
+                    cross_b = (pr[P_SHAPE] == SHAPE_BUCKET and limc == 1 and ev_qd0 > 1e-9 * ev_qk
+                               and qd1 <= 0.0)
+                    if cross_a and cross_b:
+                        if fa0 / (fa0 - fa1) <= ev_qd0 / (ev_qd0 - qd1):
+                            cross_b = False
+                        else:
+                            cross_a = False
+                    if cross_a or cross_b:
+                        ev_active = True        # bracket [0, dt]
+                        ev_kind = 0 if cross_a else 1
+                        ev_lo = 0.0
+                        ev_flo = fa0 if cross_a else ev_qd0
+                        ev_hi = dt
+                        ev_fhi = fa1 if cross_a else qd1
+                        ev_side = 0
+                        ev_it = 0
+                        redo = True
+                if redo:
+                    ev_it += 1
+                    ev_dt = ev_lo - ev_flo * (ev_hi - ev_lo) / (ev_fhi - ev_flo)
+                    if not (ev_lo < ev_dt < ev_hi):
+                        ev_dt = 0.5 * (ev_lo + ev_hi)
+                    t = sv[0]
+                    X = sv[1]
+                    Z = sv[2]
+                    VX = sv[3]
+                    VZ = sv[4]
+                    for e in range(nE):
+                        prop[e] = sv_prop[e]
+                        att[e] = sv_att[e]
+                    cfgi = sv_cfgi
+                    pen = sv_pen
+                    if record:
+                        nrec[i] = sv_rec
+                    continue
             if not (math.isfinite(X) and math.isfinite(Z) and math.isfinite(VX) and math.isfinite(VZ)):
                 status = 4
                 break
@@ -1058,13 +1153,14 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
             j = nrec[i]
             if j < rec.shape[1]:
                 diag[7] = m_final
-                _store(rec, i, j, t, X, Z, flat, R, diag, phase, pr, 1.0 if lim_started else 0.0)
+                _store(rec, i, j, t, X, Z, flat, R, diag, phase, pr, 1.0 if limc >= 1 else 0.0)
                 nrec[i] = j + 1
         out[i, 0] = m_final
         out[i, 1] = status
         out[i, 2] = t
         out[i, 3] = vres
         out[i, 4] = pr[P_TKICK]
+        out[i, 5] = pen
 
 
 @njit(**JIT)
@@ -1154,7 +1250,9 @@ class PlanarState:
 @dataclass(frozen=True)
 class PredictiveResult:
     """on_orbit_mass_kg (N,), status (N,) (STATUS_NAMES), t_final_s (N,), v_residual_m_s (N,), t_kick_s (N,) the
-    kick duration flown (solved for rows given t_kick_s <= 0, see ``profile_rows``);
+    kick duration flown (solved for rows given t_kick_s <= 0, see ``profile_rows``); flight_path_excess (N,)
+    [rad^2 s]: integral over phase 3 of the squared excess of the Earth-relative flight-path angle over the model's
+    ``gamma_max_rad`` (0 for a trajectory that never tilts back past it; the design's flyability constraint);
     with record=True: rec (N, K, NREC) channels REC_NAMES and n_rec (N,)."""
     on_orbit_mass_kg: np.ndarray
     status: np.ndarray
@@ -1163,6 +1261,7 @@ class PredictiveResult:
     rec: np.ndarray | None = None
     n_rec: np.ndarray | None = None
     t_kick_s: np.ndarray | None = None
+    flight_path_excess: np.ndarray | None = None
 
     def trajectory(self, i: int = 0) -> dict:
         """Recorded time histories of run i as 1-D arrays keyed by REC_NAMES (SI, rad)."""
@@ -1285,8 +1384,10 @@ class PredictiveModel:
                  h_tower_m: float = 400.0 * FT, t_peg_s: float = 120.0, t_max_s: float = 2000.0,
                  peg_dt_s: float = 1.0, peg_settings=None, attitude_reference: str = "thrust",
                  exo_pointing: str = "thrust", phase4_plane: str = "pitch", radius_m: float | None = None,
-                 inclination_rad: float | None = None):
+                 inclination_rad: float | None = None, gamma_max_rad: float = 0.5 * math.pi):
         check_range("dt", dt, 0.01, 1.0)
+        check_range("gamma_max_rad", gamma_max_rad, 0.0, math.pi)
+        self.gamma_max_rad = float(gamma_max_rad)
         check_range("dt_launch", dt_launch, 0.001, 1.0)
         if attitude_reference not in ("thrust", "body"):
             raise InputError("attitude_reference", attitude_reference, "'thrust' or 'body'")
@@ -1347,7 +1448,7 @@ class PredictiveModel:
                               {"pitch": 0.0, "state": 1.0, "target": 2.0}[phase4_plane], target.speed_m_s,
                               lat, site.azimuth_rad, self.inclination_rad,
                               float(getattr(earth, "J2", 0.0)) if phase4_plane == "target" else 0.0,
-                              float(earth.a)])
+                              float(earth.a), float(gamma_max_rad)])
         from gnc.guidance.peg import PegSettings
         # a fixed number of predictor-corrector passes per update (tolerances 0): a tolerance-based stop would
         # make the steering, hence the on-orbit mass, jump between parameter sets that differ by a difference step
@@ -1426,7 +1527,7 @@ class PredictiveModel:
         if np.any(bad):
             raise InputError("t_kick_s", float(rows[np.argmax(bad), P_TKICK]),
                              "> 0 for a run that starts inside the kick (phase 2): the search needs the tower state")
-        out = np.zeros((n, 5))
+        out = np.zeros((n, 6))
         K = max_records if record else 1
         rec = np.zeros((n if record else 1, K, NREC))
         nrec = np.zeros(n if record else 1, np.int64)
@@ -1434,7 +1535,8 @@ class PredictiveModel:
                        record, rec, nrec, out)
         self.evaluations += n
         return PredictiveResult(out[:, 0].copy(), out[:, 1].astype(int), out[:, 2].copy(), out[:, 3].copy(),
-                                rec if record else None, nrec if record else None, out[:, 4].copy())
+                                rec if record else None, nrec if record else None, out[:, 4].copy(),
+                                out[:, 5].copy())
 
     def on_orbit_mass(self, rows, state=None) -> np.ndarray:
         """(N,) predicted on-orbit mass [kg] for N parameter rows (the optimiser's batch objective)."""

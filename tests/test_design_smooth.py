@@ -1,0 +1,157 @@
+"""Issue 17.1: the predictive objective is smooth in the design parameters (events located inside a step), the
+predictive model flies the flight software's own angle-of-attack law, the preconditioned conjugate gradient
+converges on the gradient, and the like-for-like design model agrees with the 6DOF on the on-orbit mass."""
+
+import math
+
+import numpy as np
+import pytest
+
+from flightsim.constants import DEG, PSF_DEG
+from gnc.guidance import atmospheric as ga
+from gnc.planning import predictive as P
+from gnc.planning.design import DesignProblem, design_trajectory
+from gnc.planning.optimizer import hessian_preconditioner, minimize_cg
+
+X_OPT = np.array([83.98631688815217, 10.567718002070828, 13.6252051254981]) * DEG   # flightsim design, 60 %
+
+
+@pytest.fixture(scope="module")
+def thesis_problem():
+    from runs.cmd_design import build_model
+    return DesignProblem(build_model(wind_scale=0.6), "bucket", 2750 * PSF_DEG, t_kick_s=8.0)
+
+
+@pytest.fixture(scope="module")
+def lfl_problem():
+    from runs.cmd_design import build_model
+    return DesignProblem(build_model(wind_scale=0.6, like_for_like=True), "bucket", 2750 * PSF_DEG, t_kick_s=8.0)
+
+
+def _third_differences(problem, j, h_deg=5e-4, n=41):
+    X = np.tile(X_OPT, (n, 1))
+    X[:, j] += (np.arange(n) - n // 2) * h_deg * DEG
+    return np.diff(-problem.evaluate(X).on_orbit_mass_kg, 3)
+
+
+@pytest.mark.parametrize("j", [0, 1])
+def test_objective_has_no_step_quantisation(thesis_problem, j):
+    # Third differences of F at 5e-4 deg steps: a smooth F gives F''' h^3 (~1e-6 kg here); a switch or kink moved
+    # by whole integration steps gives jumps of 0.1-1 kg in F (the Q-alpha switch before issue 17.1: max |d3F|
+    # 0.029 kg in theta_f, 0.054 kg in alpha_1, and the unlocated clip ends up to 1.3 kg in F over 0.1 deg). With
+    # every event located the rest is the O(dt^2) error of linear table nodes crossed inside 1-s steps: measured
+    # max 0.0071 / 0.014 kg; 0.02 kg is the bound.
+    d3 = _third_differences(thesis_problem, j)
+    assert np.max(np.abs(d3)) < 0.02
+
+
+def test_events_fall_on_step_boundaries(thesis_problem):
+    # the limiting switch (Q = QA/alpha_1) and maximum Q (dQ/dt = 0) are each at the end of a step: Q-alpha at the
+    # recorded step start right after the switch equals the limit to the solver tolerance (1e-11 relative)
+    r = thesis_problem.evaluate(X_OPT[None], record=True)
+    tr = r.trajectory(0)
+    k = int(np.argmax(tr["limiting_started"] > 0.5))
+    q_switch = thesis_problem.qalpha_limit_Pa_rad / X_OPT[1]
+    assert tr["qbar_Pa"][k] == pytest.approx(q_switch, rel=1e-9)
+    # the switch time is a smooth function of alpha_1 (not a multiple of the 1-s step after the kick)
+    t0 = tr["t_s"][np.flatnonzero(tr["phase"] == 3)[0]]
+    assert abs((tr["t_s"][k] - t0) - round(tr["t_s"][k] - t0)) > 1e-3
+
+
+def test_bucket_law_is_the_flight_softwares(thesis_problem):
+    # alpha_2 < alpha_1: after Q-alpha limiting begins the flight software (ga.alpha_primary_s, the one source)
+    # keeps asking for alpha_1 (so the limit flies) until Q has passed its maximum, then alpha_2
+    x = np.array([84.0, 10.5, 3.0]) * DEG
+    tr = thesis_problem.evaluate(x[None], record=True).trajectory(0)
+    k3 = np.flatnonzero(tr["phase"] == 3)
+    q = tr["qbar_Pa"][k3]
+    a = tr["alpha_rad"][k3]
+    alim = np.minimum(thesis_problem.qalpha_limit_Pa_rad / q, 30 * DEG)
+    lim = tr["limiting_started"][k3] > 0.5
+    kmax = int(np.argmax(q))
+    before = lim & (np.arange(k3.size) < kmax)
+    after = np.arange(k3.size) > kmax + 1
+    assert before.sum() > 5 and after.sum() > 5
+    np.testing.assert_allclose(a[before], alim[before], rtol=1e-9)
+    np.testing.assert_allclose(a[after], np.minimum(3.0 * DEG, alim[after]), rtol=1e-9)
+    # the shared law itself
+    assert ga.alpha_primary_s(1, 0.2, 0.1, 0.15, True, False) == 0.2
+    assert ga.alpha_primary_s(1, 0.2, 0.1, 0.15, True, True) == 0.1
+    assert ga.alpha_primary_s(2, -0.2, 0.1, 0.15, False, False) == -0.15
+
+
+def test_kick_law_is_the_flight_softwares():
+    # the predictive kick uses ga.kick_attitude_s / kick_rate_s / kick_accel_s; the acceleration is the derivative
+    # of the rate (central difference, error h^2 w''' / 6 ~ 1e-12 rad/s^2 at h = 1e-4 s)
+    T, th0, thf = 30.0, math.pi / 2, 84 * DEG
+    for t in (0.0, 3.3, 15.0, 27.1, 30.0):
+        h = 1e-4
+        num = (ga.kick_rate_s(t + h, T, th0, thf) - ga.kick_rate_s(t - h, T, th0, thf)) / (2 * h)
+        if 0 < t < T:
+            assert ga.kick_accel_s(t, T, th0, thf) == pytest.approx(num, abs=1e-10)
+    assert ga.kick_accel_s(-1.0, T, th0, thf) == 0.0
+
+
+def test_flight_path_penalty(lfl_problem):
+    # the designed trajectory never tilts back past the vertical (no penalty); the shape the unconstrained
+    # like-for-like design ran to (theta_f 87.8, alpha_1 10.8, alpha_2 0: flight path 90 -> 155 deg in the
+    # predictive model, ground impact in the 6DOF) is penalised far below it
+    r = lfl_problem.evaluate(np.array([X_OPT, [87.774 * DEG, 10.801 * DEG, 0.0]]))
+    assert r.flight_path_excess[0] == 0.0
+    assert r.flight_path_excess[1] > 1.0
+    F = lfl_problem.objective(np.array([X_OPT, [87.774 * DEG, 10.801 * DEG, 0.0]]))
+    assert F[1] > F[0] + 1e6
+
+
+def test_preconditioner_on_a_quadratic():
+    # exact for a quadratic (central second differences); the preconditioned CG then reaches the optimum of a
+    # condition-1e6 quadratic in one or two iterations
+    A = np.array([[1e6, 999.0, 0.0], [999.0, 1.0, 0.0], [0.0, 0.0, 3.0]])
+    xs = np.array([0.3, -2.0, 0.1])                 # inside the box
+    b = A @ xs
+
+    def f(X):
+        X = np.atleast_2d(X)
+        return 0.5 * np.einsum("ij,jk,ik->i", X, A, X) - X @ b
+    lo, hi = np.full(3, -10.0), np.full(3, 10.0)
+    M, H = hessian_preconditioner(f, np.zeros(3), lo, hi, np.full(3, 1e-3))
+    np.testing.assert_allclose(H, A, rtol=1e-6, atol=1e-6)
+    r = minimize_cg(f, np.zeros(3), lo, hi, precondition=M, difference="central", gtol=1e-5, ftol=0, xtol=0)
+    assert r.status == 0 and r.iterations <= 2
+    np.testing.assert_allclose(r.x, xs, atol=1e-6)
+
+
+def test_design_converges_on_the_gradient(lfl_problem):
+    # issue 17.1 acceptance: the CG stops on convergence with the gradient reduced >= 1e3 from its start
+    res = design_trajectory(lfl_problem, x0=np.array([84.0, 10.5, 14.0]) * DEG)
+    opt = res.optimizer
+    assert opt.status == 0, opt.message
+    assert opt.log[-1].grad_norm <= 1e-3 * opt.grad_norm_start
+    assert res.status == 0
+
+
+def test_site_radius_is_the_sixdof_sites():
+    # geocentric radius of the launch site on WGS-84 at 34.63 deg geodetic latitude: the 6DOF's initial |r|
+    # (measured 6,371,270.31 m, runs.ascent initial state); the formula is exact for the ellipsoid
+    from runs.cmd_design import site_geocentric_radius
+    from flightsim.earth import Earth
+    e = Earth.wgs84()
+    lat = 34.63 * DEG
+    # geocentric latitude route: r = a b / sqrt((b cos psi)^2 + (a sin psi)^2), tan psi = (1 - f)^2 tan lat
+    a, b = e.a, e.a * (1 - e.f)
+    psi = math.atan((1 - e.f) ** 2 * math.tan(lat))
+    r = a * b / math.hypot(b * math.cos(psi), a * math.sin(psi))
+    assert site_geocentric_radius(lat) == pytest.approx(r, abs=1e-6)
+    assert site_geocentric_radius(lat) == pytest.approx(6_371_270.31, abs=0.05)
+
+
+def test_like_for_like_prediction_matches_the_sixdof(lfl_problem):
+    # issue 17.1 acceptance: the design model of `flightsim design` within 0.2 % of the 6DOF flying the design
+    # from lift-off (measured +0.156 %: 166,117 kg predicted, 165,859 kg flown)
+    from gnc.planning.design import _designed
+    from runs.ascent import fly_design
+    pr = lfl_problem.evaluate(X_OPT[None], record=True)
+    traj = _designed(lfl_problem, X_OPT, pr)
+    m6, note = fly_design(traj, wind_scale=0.6)
+    assert m6 is not None and math.isfinite(m6), note
+    assert abs(traj.on_orbit_mass_kg - m6) / m6 < 2e-3
