@@ -218,6 +218,16 @@ class AscentFlightSoftware:
         self.guidance = cfg
         self._P.guid[:] = guidance_params(cfg)
 
+    def set_run_qalpha_limit(self, run: int, qa: float) -> None:
+        """Fly the Q-alpha limit qa [Pa rad] in run ``run`` only from the next frame (an in-flight re-plan of one
+        run of a batch; ``GUID_STATE.qa_run``)."""
+        self._S.guid["qa_run"][run] = float(qa)
+
+    def run_qalpha_limit(self, run: int) -> float:
+        """The Q-alpha limit run ``run`` flies [Pa rad] (its own after a re-plan, else the configuration's)."""
+        q = float(self._S.guid["qa_run"][run])
+        return q if q > 0 else self.qalpha_limit
+
     def navigated_state(self) -> tuple:
         """(r_I, v_I) (N,3) views of the navigation state [m, m/s]."""
         return self._S.nav["r"], self._S.nav["v"]

@@ -82,6 +82,8 @@ CMD = _dt([
     ("engine_on", "b1"),                        # False: cut every engine
     ("cutoff_time", "f8"),                      # precise cutoff time inside the coming frame [s] (NaN: none)
     ("stop", "b1"),                             # end the trajectory
+    ("yaw_relief", "b1"),                       # phase 3: the yaw error is the sideslip relief's (below)
+    ("beta_hat", "f8"), ("beta_lim", "f8"),     # estimated sideslip and its relief limit [rad]
 ])
 """Guidance command (guidance blocks; phase 4 may be a user's block)."""
 

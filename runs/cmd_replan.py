@@ -46,16 +46,25 @@ def add_arguments(p):
 def prepare(design_wind_scale=0.6, flight_wind_scale=1.0, pad_fraction=0.0015, baseline_kg=None, shape_deg=None):
     """Pre-launch plan, predictive model, fuel pad. shape_deg: (theta_f, alpha_1, alpha_2) [deg] of the bucket
     shape the stored profile is designed from (None: the mission file's, ``runs.ascent.default_shape``). Returns a dict."""
-    from flightsim.constants import DEG
-    from gnc.planning.replan import FuelPad, SteeringShape
     from runs.ascent import AscentSetup, build, design_profile
-    from runs.cmd_design import build_model
     kw = {} if shape_deg is None else dict(zip(("theta_f_deg", "alpha1_deg", "alpha2_deg"), map(float, shape_deg)))
     setup = AscentSetup(design_wind_scale=design_wind_scale, flight_wind_scale=flight_wind_scale, **kw)
     b = build(setup)
     prof, _ = design_profile(b, setup)
     setup.accel_profile = prof
-    model = build_model(b.vehicle, b.mission, design_wind_scale)
+    model, steering, pad, h_calm = replan_parts(b, pad_fraction, baseline_kg)
+    return dict(setup=setup, b=b, profile=prof, model=model, steering=steering, pad=pad, h_calm_m=h_calm)
+
+
+def replan_parts(b, pad_fraction=0.0015, baseline_kg=None):
+    """The re-planner's pieces for a built ascent ``b`` (``runs.ascent.build``): the predictive model in the
+    design wind, the steering shape of the stored profile, the fuel pad (eq. 6.1-6.3: m_f,TDinit predicted for
+    the pre-launch plan, baseline ``(1 - pad_fraction) m_f,TDinit`` unless given, t_winds where the design wind
+    vanishes on the predicted trajectory). Returns (model, steering, pad, h_calm_m)."""
+    from flightsim.constants import DEG
+    from gnc.planning.replan import FuelPad, SteeringShape
+    from runs.cmd_design import build_model
+    model = build_model(b.vehicle, b.mission, b.design_scale)
     sh = b.shape
     steering = SteeringShape(sh["theta_f_deg"] * DEG, sh["alpha1_deg"] * DEG, sh["alpha2_deg"] * DEG,
                              t_kick_s=b.t_kick)
@@ -70,8 +79,7 @@ def prepare(design_wind_scale=0.6, flight_wind_scale=1.0, pad_fraction=0.0015, b
     h_calm = float(wt.alt_m[np.flatnonzero(spd > 1e-6)[-1] + 1]) if np.any(spd > 1e-6) else 0.0
     t_winds = float(np.interp(h_calm, h["alt_m"][h["phase"] >= 2], h["t_s"][h["phase"] >= 2]))
     base = m_design * (1.0 - pad_fraction) if baseline_kg is None else float(baseline_kg)
-    pad = FuelPad(m_design, base, t_winds)
-    return dict(setup=setup, b=b, profile=prof, model=model, steering=steering, pad=pad, h_calm_m=h_calm)
+    return model, steering, FuelPad(m_design, base, t_winds), h_calm
 
 
 def fly_pair(prep, config, wind_source="radar", fail=None):

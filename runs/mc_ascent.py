@@ -169,6 +169,132 @@ class _PhaseOnlyTelemetry:
         return {"phase": self.fsw.atm.telemetry()["phase"]}
 
 
+class _BatchWind:
+    """The onboard wind estimate of every run of a batch (``gnc.navigation.wind_estimator.OnboardWindEstimator``'s
+    equations, vectorised): per run and component a random-walk Kalman filter (F = H = 1, Q = q dt, R = r^2,
+    P0 = 30^2) on the flight software's air-data wind, stored against the navigated altitude in bins. Identity
+    dynamics make the covariance the same for both components, so the filter is scalar per run (P (N,))."""
+
+    def __init__(self, n: int, dt: float, q_m2_s3: float = 4.0, r_m_s: float = 3.0, bin_m: float = 250.0,
+                 h_max_m: float = 30000.0):
+        self.q, self.r2, self.dt, self.bin_m, self.h_max = q_m2_s3, r_m_s ** 2, dt, bin_m, h_max_m
+        self.x = np.zeros((n, 2))
+        self.P = np.full(n, 30.0 ** 2)
+        self.bins = np.full((n, int(math.ceil(h_max_m / bin_m)) + 1, 2), np.nan)
+
+    def update(self, alt, wn, we) -> None:
+        self.P += self.q * self.dt
+        ok = np.isfinite(alt) & np.isfinite(wn) & np.isfinite(we)
+        if not ok.any():
+            return
+        K = self.P[ok] / (self.P[ok] + self.r2)
+        z = np.stack([wn[ok], we[ok]], axis=1)
+        self.x[ok] += K[:, None] * (z - self.x[ok])
+        self.P[ok] *= 1.0 - K
+        i = np.flatnonzero(ok & (alt >= 0.0) & (alt <= self.h_max))
+        self.bins[i, (alt[i] // self.bin_m).astype(np.int64)] = self.x[i]
+
+    def knowledge(self, j: int, alt_m: float, prelaunch):
+        """Run j's wind knowledge: the binned estimate below ``alt_m``, the pre-launch profile above
+        (``OnboardWindEstimator.knowledge``)."""
+        from gnc.navigation.wind_estimator import splice_profiles
+        b = self.bins[j]
+        k = np.flatnonzero(np.isfinite(b[:, 0]))
+        if k.size < 2:
+            return prelaunch
+        a = np.concatenate([[0.0], (k + 0.5) * self.bin_m])
+        n = np.concatenate([[b[k[0], 0]], b[k, 0]])
+        e = np.concatenate([[b[k[0], 1]], b[k, 1]])
+        return splice_profiles((a, n, e), prelaunch, min(alt_m, float(a[-1])), name="onboard estimate")
+
+
+class _Replanning:
+    """In-flight re-planning in every run of a batch (thesis 6.2-6.4; ``gnc.planning.replan``): between two
+    compiled frames, at the request time each run still in phase 3 calls the predictive simulation from its own
+    navigated state with its own onboard wind estimate (``_BatchWind``; pre-launch profile above the current
+    altitude) and picks its own Q-alpha limit (``Replanner``: the least limit meeting the fuel pad of eq.
+    6.1-6.3), applied ``latency_frames`` later to that run only (``GUID_STATE.qa_run``). Deterministic: the
+    budget is the number of predictive evaluations, not wall time (a study's runs must re-fly bit for bit).
+    Records per run: the limit chosen, the predicted mass and whether the predicted pad was met."""
+
+    def __init__(self, inner: "_PhaseOnlyTelemetry", replanner, prelaunch, vehicle, site, earth, times_s=(60.0,),
+                 latency_frames: int = 1):
+        self.inner, self.replanner, self.prelaunch = inner, replanner, prelaunch
+        self.vehicle, self.site, self.earth = vehicle, site, earth
+        self.times = tuple(sorted(float(t) for t in times_s))
+        self.latency = int(latency_frames)
+        self.peg4 = inner.peg4
+        self.fsw = inner.fsw
+
+    def __getattr__(self, k):            # nav_stop, t_att, att_max_rad, ... of the wrapped telemetry
+        return getattr(self.__dict__["inner"], k)
+
+    def reset(self, n: int, t0: float) -> None:
+        self.inner.reset(n, t0)
+        self.t0, self.k, self.n = t0, 0, n
+        self.wind = _BatchWind(n, self.fsw.atm.dt)
+        self.r0 = self.fsw.atm.navigated_state()[0][0].copy()
+        self.todo = list(self.times)
+        self.pending = []
+        self.lim_started = np.zeros(n, bool)
+        self.rp_qa = np.full(n, np.nan)
+        self.rp_mass = np.full(n, np.nan)
+        self.rp_req = np.full(n, np.nan)
+        self.rp_pad = np.full(n, np.nan)
+        self.rp_cur = np.full(n, np.nan)
+
+    def step(self, t, meas):
+        cmd = self.inner.step(t, meas)
+        atm = self.fsw.atm
+        tele = atm.tele
+        ts = t - self.t0
+        self.lim_started |= np.nan_to_num(tele["load_relief"]) > 0.5
+        good = np.nan_to_num(tele["airdata_weight"]) > 0.5
+        self.wind.update(np.asarray(tele["alt_hat_m"], float), np.where(good, tele["wind_hat_N_m_s"], np.nan),
+                         np.where(good, tele["wind_hat_E_m_s"], np.nan))
+        for item in [p for p in self.pending if self.k >= p[0]]:
+            self.pending.remove(item)
+            _, j, qa = item
+            if atm.phase[j] == 3.0:
+                atm.set_run_qalpha_limit(j, qa)
+        if self.todo and ts >= self.todo[0] - 1e-9:
+            self.todo.pop(0)
+            for j in np.flatnonzero(np.asarray(atm.phase) == 3.0):
+                self._replan(int(j), ts, tele)
+        self.k += 1
+        return cmd
+
+    def _replan(self, j, ts, tele) -> None:
+        from gnc.planning.predictive import planar_state_from_inertial
+        from gnc.planning.replan import element_propellant
+        atm = self.fsw.atm
+        r, v = atm.navigated_state()
+        alt = float(tele["alt_hat_m"][j])
+        prop, att = element_propellant(self.vehicle, ts)
+        m = self.replanner.model
+        st = planar_state_from_inertial(ts, r[j].copy(), v[j].copy(), self.r0, self.site.azimuth_rad,
+                                        self.site.lat_rad, self.earth.omega, m.radius_m, prop, att, alt_m=alt,
+                                        phase=3, limiting_started=bool(self.lim_started[j]))
+        qa_now = atm.run_qalpha_limit(j)
+        try:
+            res, m_cur, _ = self.replanner.replan(st, self.wind.knowledge(j, alt, self.prelaunch), qa_now)
+        except Exception:                 # noqa: BLE001 - a failed search keeps the current plan (recorded: NaN)
+            return
+        self.rp_qa[j], self.rp_mass[j], self.rp_req[j] = res.qalpha_limit_Pa_rad, res.predicted_mass_kg, \
+            res.required_mass_kg
+        self.rp_pad[j], self.rp_cur[j] = float(res.pad_met), m_cur
+        if self.latency == 0:
+            atm.set_run_qalpha_limit(j, res.qalpha_limit_Pa_rad)
+        else:
+            self.pending.append((self.k + self.latency, j, res.qalpha_limit_Pa_rad))
+
+    def telemetry(self) -> dict:
+        return self.inner.telemetry()
+
+
+REPLAN_STATE = ("rp_qa", "rp_mass", "rp_req", "rp_pad", "rp_cur")
+
+
 @dataclass(frozen=True)
 class AscentMC:
     """Monte Carlo flight function of the full closed-loop ascent (module docstring). Build with ``design()``.
@@ -191,6 +317,9 @@ class AscentMC:
     sensors: bool = True
     qalpha_limit_psf_deg: float | None = None
     faults: dict = field(default_factory=dict)
+    replan: bool = False
+    replan_times_s: tuple = (60.0,)
+    pad_fraction: float = 0.0015
 
     def check_spec(self, spec) -> None:
         """Refuse dispersions this flight function would not fly (module function ``check_spec``)."""
@@ -215,7 +344,7 @@ class AscentMC:
     def _ctx(self):
         """Per-process cache of the built vehicle, mission and flight software (not pickled)."""
         key = (self.vehicle, self.mission, self.dt, self.record_dt, self.qalpha_limit_psf_deg, self.profile_t_s[1:4],
-               len(self.profile_t_s))
+               len(self.profile_t_s), self.replan, tuple(self.replan_times_s), self.pad_fraction)
         c = _CACHE.get(key)
         if c is None:
             from gnc.guidance.atmospheric import AccelDirectionProfile
@@ -228,6 +357,13 @@ class AscentMC:
             from vehicles.loader import _resolve
             crit = OutcomeCriteria.load(str(_resolve(self.vehicle, "vehicle.toml")), b.mission.file)
             fsw = _PhaseOnlyTelemetry(flight_software(b, setup, prof), crit.attitude_error_bound_rad)
+            if self.replan:
+                from gnc.planning.replan import ReplanConfig, Replanner
+                from runs.cmd_replan import replan_parts
+                model, steering, pad, _ = replan_parts(b, self.pad_fraction)
+                cfg = ReplanConfig(times_s=tuple(self.replan_times_s), budget_s=math.inf)
+                fsw = _Replanning(fsw, Replanner(model, steering, pad, cfg), b.w_design, b.vehicle, b.site, b.earth,
+                                  self.replan_times_s, cfg.latency_frames)
             from flightsim.sim import Simulation
             sim = Simulation(b.vehicle, b.earth, wind=None, dt=self.dt, fsw_dt=b.mission.gnc_dt_s,
                              flight_software=fsw, record_dt=self.record_dt)
@@ -277,8 +413,8 @@ class AscentMC:
                 out[j].update(status="failed", reason="loss of control at t = 0.0 s: injected")
         if not keep:
             return out, None
-        return out, FlownBatch(res, list(draws), wind_peak, mean, {k: np.copy(getattr(fsw, k))
-                                                                   for k in ("nav_stop", "t_att", "att_max_rad")},
+        keys = ("nav_stop", "t_att", "att_max_rad") + (REPLAN_STATE if self.replan else ())
+        return out, FlownBatch(res, list(draws), wind_peak, mean, {k: np.copy(getattr(fsw, k)) for k in keys},
                                np.copy(fsw.peg4.cutoff_time_s))
 
     def classify(self, batch: "FlownBatch", j: int, criteria: "OutcomeCriteria | None" = None) -> dict:
@@ -438,6 +574,12 @@ class AscentMC:
              "history": hist}
         if atm.any():
             m["max_qalpha_psf_deg"] = float(np.max(qa[atm])) / PSF_DEG
+        if self.replan:         # the run's own re-plan (NaN: none made, e.g. phase 3 over or the search failed)
+            m["replan_qalpha_psf_deg"] = float(fsw.rp_qa[j]) / PSF_DEG
+            m["replan_predicted_mass_kg"] = float(fsw.rp_mass[j])
+            m["replan_predicted_mass_current_plan_kg"] = float(fsw.rp_cur[j])
+            m["replan_required_mass_kg"] = float(fsw.rp_req[j])
+            m["replan_pad_met_predicted"] = float(fsw.rp_pad[j])
         sep = [e["t"] for e in res.events_of(j) if e["name"] == "jettison"]
         if sep:
             m["booster_separation_s"] = float(sep[0])
@@ -642,7 +784,8 @@ def save_flight(flight: AscentMC, out_dir) -> None:
     import json
     from pathlib import Path
     d = {k: getattr(flight, k) for k in ("vehicle", "mission", "dt", "record_dt", "history_dt", "t_final", "sensors",
-                                         "qalpha_limit_psf_deg")}
+                                         "qalpha_limit_psf_deg", "replan", "replan_times_s", "pad_fraction")}
+    d["replan_times_s"] = list(d["replan_times_s"])
     d["profile_t_s"], d["profile_pitch_rad"] = list(flight.profile_t_s), list(flight.profile_pitch_rad)
     p = Path(out_dir)
     p.mkdir(parents=True, exist_ok=True)
@@ -657,6 +800,8 @@ def load_flight(study_dir) -> AscentMC:
         from flightsim.errors import InputError
         raise InputError("study directory", str(study_dir), f"a study written by flightsim montecarlo (with {FLIGHT_FILE})")
     d = json.loads(p.read_text())
+    if "replan_times_s" in d:
+        d["replan_times_s"] = tuple(d["replan_times_s"])
     return AscentMC(tuple(d.pop("profile_t_s")), tuple(d.pop("profile_pitch_rad")), **d)
 
 

@@ -197,6 +197,10 @@ def attitude_errors_s(nav, onb, cmd, az, p4_thrust):
         K[1, 0], K[1, 1], K[1, 2] = -sps, cps, 0.0
         K[2, 0], K[2, 1], K[2, 2] = sth * cps, sth * sps, cth
         e0, _e1, e2 = rotvec_s(CBN, K)
+        if cmd.yaw_relief:
+            # sideslip load relief (gnc.guidance.atmospheric.total_relief_s): yawing by e2 moves the sideslip
+            # to beta_hat - e2; that target is clipped to +-beta_lim and the yaw error is what reaches it
+            e2 = cmd.beta_hat - _clip(cmd.beta_hat - e2, -cmd.beta_lim, cmd.beta_lim)
         return e0, cmd.e_pitch, e2
     # commanded body frame with the trimmed thrust axis on U and y horizontal: a1 = U, a2 = unit(down x U),
     # a3 = a1 x a2; x_c = cos(eps) a1 - sin(eps) a3, z_c = sin a1 + cos a3

@@ -15,6 +15,12 @@ stored profile: acceleration direction ('accel' shape, the flight mode) or angle
 ``clip(alpha_hat + e_primary, -alpha_lim, alpha_lim) - alpha_hat``, which equals the primary error while following
 it keeps ``Q_hat |alpha|`` below the limit and holds ``|alpha_hat| = alpha_lim`` otherwise (the switch is
 bumpless because both errors agree at the boundary).
+Bounded relief (issue 17): in the 'accel' mode the limit is ``QA_lim + w(|e_A|) (QA_ceil - QA_lim)``, w rising
+linearly from 0 at a steering error |e_A| = e1 to 1 at e2 (``bounded_qalpha_limit_s``), so relief cannot drive the
+path away from the stored profile without bound (flatter path -> higher Q -> smaller alpha_lim -> flatter path):
+it trades load margin up to the ceiling for the trajectory. Sideslip relief: the same limit holds on the total
+angle, pitch first, the sideslip limited to ``sqrt(alpha_lim^2 - alpha_cmd^2)`` (``sideslip_limit_s``), the yaw
+channel turning into the relative wind when a cross-wind would pass it.
 
 All angles rad, rates rad/s, dynamic pressure Pa, Q-alpha Pa*rad (``flightsim.constants.PSF_DEG`` converts
 psf-deg). Arrays batched (N,).
@@ -45,14 +51,18 @@ GUID_PARAMS = np.dtype([
     ("shape", "i8"),                                   # SHAPES: 0 accel, 1 bucket, 2 new_alpha
     ("alpha1", "f8"), ("alpha2", "f8"), ("qalpha_limit", "f8"), ("alpha_max", "f8"),
     ("t_end", "f8"), ("q_end", "f8"), ("accel_gain", "f8"),
-    ("sep_t0", "f8"), ("sep_t1", "f8"), ("alpha_sep", "f8"), ("ff_tau", "f8")], align=True)
+    ("sep_t0", "f8"), ("sep_t1", "f8"), ("alpha_sep", "f8"), ("ff_tau", "f8"),
+    ("lr_e1", "f8"), ("lr_e2", "f8"), ("lr_qa_ceil", "f8"), ("lr_lat", "f8")], align=True)
 """Parameters of the phase 1-3 guidance blocks (``AtmosphericGuidanceConfig`` in SI, see ``guidance_params``)."""
 
 GUID_STATE = np.dtype([
     ("phase", "f8"), ("t_kick0", "f8"), ("lim_started", "b1"), ("lr_active", "b1"), ("q_max", "f8"),
-    ("theta_hold", "f8"), ("gam_prev", "f8"), ("alim_x", "f8"), ("t_prev", "f8")], align=True)
+    ("theta_hold", "f8"), ("gam_prev", "f8"), ("alim_x", "f8"), ("t_prev", "f8"), ("qa_run", "f8"),
+    ("lr_w", "f8")], align=True)
 """State of the guidance blocks (phase, kick start, bucket latch, load-relief flag, max Q_hat, held attitude,
-flight-path angle / low-passed alpha_lim / time of the previous frame for the rate feed-forward)."""
+flight-path angle / low-passed alpha_lim / time of the previous frame for the rate feed-forward; ``qa_run`` this
+run's own Q-alpha limit [Pa rad] when > 0 (set by an in-flight re-plan, ``gnc.planning.replan``; 0: the
+configuration's), ``lr_w`` the weight of the primary mode in the bounded load relief of the last frame)."""
 
 SHAPES = {"accel": 0, "bucket": 1, "new_alpha": 2}
 
@@ -125,6 +135,57 @@ def load_relief_s(alpha_hat, e_primary, alpha_lim):
     target = alpha_hat + e_primary
     clipped = _clip(target, -alpha_lim, alpha_lim)
     return clipped - alpha_hat, clipped != target
+
+
+@njit(**JIT)
+def relief_weight_s(e_steer, e1, e2):
+    """Weight of the primary mode in the bounded load relief: 0 while the steering error ``|e_steer|`` is at
+    most ``e1``, 1 from ``e2`` on, linear between [rad]; e1 = inf keeps the unbounded relief (weight 0)."""
+    a = abs(e_steer)
+    if not a > e1:
+        return 0.0
+    if not e2 > e1:
+        return 1.0
+    return min(1.0, (a - e1) / (e2 - e1))
+
+
+@njit(**JIT)
+def sideslip_limit_s(alpha_cmd, alpha_lim):
+    """Sideslip limit of the total-angle load relief [rad]: ``sqrt(max(alpha_lim^2 - alpha_cmd^2, 0))``.
+
+    Pitch has priority (alpha_cmd is the angle of attack the pitch relief commands, ``load_relief_s``); the
+    sideslip gets the rest of the circle ``|(alpha, beta)| <= alpha_lim``, so Q |alpha_total| <= QA_lim when both
+    clip. The limit depends on the pitch command only, never on the sideslip it limits (a limit computed from the
+    measured sideslip would shrink as the relief reduces it: a positive feedback that made the yaw loop
+    oscillate at +-11 deg in the first trial). The yaw channel (``gnc.control.attitude.attitude_errors_s``) holds
+    the launch azimuth while the sideslip of that attitude is inside +-beta_lim, and the sideslip at the limit
+    otherwise (it turns into the relative wind).
+    """
+    d = alpha_lim * alpha_lim - alpha_cmd * alpha_cmd
+    return math.sqrt(d) if d > 0 else 0.0
+
+
+@njit(**JIT)
+def sideslip_s(C_BN, v_N, wind_N):
+    """Estimated sideslip [rad]: ``asin(v_y / |v|)`` of the air-relative velocity ``C_BN (v_N - wind_N)`` in body
+    axes (navigated velocity, estimated wind); 0 at zero airspeed."""
+    r0, r1, r2 = v_N[0] - wind_N[0], v_N[1] - wind_N[1], v_N[2] - wind_N[2]
+    vy = C_BN[1, 0] * r0 + C_BN[1, 1] * r1 + C_BN[1, 2] * r2
+    vv = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    return math.asin(_clip(vy / vv, -1.0, 1.0)) if vv > 1e-6 else 0.0
+
+
+@njit(**JIT)
+def bounded_qalpha_limit_s(qalpha_limit, qalpha_ceiling, e_steer, e1, e2):
+    """Q-alpha limit of the bounded load relief [Pa rad]: ``QA_lim + w (QA_ceil - QA_lim)``, ``w =
+    relief_weight_s(e_steer, e1, e2)``. Arguments: qalpha_limit QA_lim, the design limit flown [Pa rad];
+    qalpha_ceiling QA_ceil [Pa rad]; e_steer the steering error towards the stored profile [rad]; e1, e2 [rad]. While the path is within e1 of the stored profile the relief holds the
+    design limit (eq. 3.7); as the steering error grows to e2 the limit rises to the ceiling (below the structural
+    capability), so the relief gives up load margin, never the trajectory, until the ceiling is reached: the loop
+    "flatter path -> higher Q -> smaller alpha_lim -> flatter path" is opposed by a limit that grows with the
+    path's deviation. A ceiling below the design limit is not used (the design limit holds)."""
+    w = relief_weight_s(e_steer, e1, e2)
+    return qalpha_limit + w * max(qalpha_ceiling - qalpha_limit, 0.0)
 
 
 @njit(**JIT)
@@ -266,7 +327,14 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
     steer = s.phase == 3.0
     alpha_hat = est.alpha_hat
     q_hat = est.q_hat
-    a_lim = alpha_limit_s(p.qalpha_limit, q_hat, p.alpha_max)
+    e_steer = est.e_acc if p.shape == 0 else 0.0
+    w = relief_weight_s(e_steer, p.lr_e1, p.lr_e2)
+    qa = s.qa_run if s.qa_run > 0 else p.qalpha_limit
+    a_lim = alpha_limit_s(qa + w * max(p.lr_qa_ceil - qa, 0.0), q_hat, p.alpha_max)
+    s.lr_w = w
+    # the load limit of the sideslip relief: Q-alpha over Q without the alpha_max cap (a cap on the pitch
+    # angle, not a load) and without the separation cap below (for the pitch moment only)
+    a_lim_q = (qa + w * max(p.lr_qa_ceil - qa, 0.0)) / max(q_hat, 1e-9)
     if p.sep_t0 <= ts <= p.sep_t1:
         a_lim = min(a_lim, p.alpha_sep)
     if p.shape == 0:
@@ -274,7 +342,15 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
     else:
         e_prim = alpha_primary_s(p.shape, p.alpha1, p.alpha2, a_lim, s.lim_started, q_hat < s.q_max) - alpha_hat
     e_lr, clip = load_relief_s(alpha_hat, e_prim, a_lim)
+    if p.lr_lat > 0:
+        b_hat = sideslip_s(nav.C_BN, nav.v_N, est.wind)
+        b_lim = sideslip_limit_s(alpha_hat + e_lr, a_lim_q)
+    else:
+        b_hat, b_lim = 0.0, math.inf
     active = clip and steer
+    cmd.yaw_relief = steer and p.lr_lat > 0
+    cmd.beta_hat = b_hat
+    cmd.beta_lim = b_lim
     if p.shape == 1 and active:
         s.lim_started = True
     lr_prev = s.lr_active
@@ -326,7 +402,8 @@ def guidance_params(c: "AtmosphericGuidanceConfig") -> np.ndarray:
                 t_end=c.t_end_s, q_end=c.q_end_pa, accel_gain=c.accel_gain,
                 sep_t0=c.sep_window_s[0] if c.sep_window_s else math.inf,
                 sep_t1=c.sep_window_s[1] if c.sep_window_s else -math.inf, alpha_sep=c.alpha_sep,
-                ff_tau=c.alim_rate_tau_s)
+                ff_tau=c.alim_rate_tau_s, lr_e1=c.relief_steer_error_rad[0], lr_e2=c.relief_steer_error_rad[1],
+                lr_qa_ceil=c.relief_qalpha_ceiling, lr_lat=1.0 if c.relief_sideslip else 0.0)
     for k, v in vals.items():
         p[k] = v
     return p
@@ -442,6 +519,15 @@ class AtmosphericGuidanceConfig:
     the core tumble).
     alim_rate_tau_s: time constant [s] of the band-limited derivative of alpha_lim that feeds the load-relief
     rate feed-forward (:func:`alpha_limit_rate`; 0 = the plain frame difference).
+    relief_steer_error_rad: (e1, e2) [rad] of the bounded load relief in the 'accel' mode
+    (:func:`bounded_qalpha_limit_s`): the relief acts fully while the steering error towards the stored profile is
+    below e1; as it grows to e2 the Q-alpha limit rises to relief_qalpha_ceiling [Pa rad]
+    (:func:`bounded_qalpha_limit_s`; (inf, inf), the default: the unbounded relief of eq. 3.7). Measured with
+    (5, 15) deg and 3,300 psf-deg (1.2 x the 2,750 design limit, 14 % below the 3,850 capability of
+    vehicles/als/vehicle.toml): in 1.5 x Van69 the unbounded relief dives (ground impact), the bounded one reaches
+    orbit (tests/test_load_relief_bounded.py). relief_sideslip: also relieve the sideslip (:func:`sideslip_limit_s`:
+    the yaw channel turns into the relative wind when Q |alpha_total| would pass the limit); False (default):
+    pitch-plane relief only (the thesis').
     """
 
     h_rise_m: float = 400.0 * K.FT
@@ -460,6 +546,9 @@ class AtmosphericGuidanceConfig:
     sep_window_s: tuple = ()
     alpha_sep: float = 1.0 * K.DEG
     alim_rate_tau_s: float = 1.0
+    relief_steer_error_rad: tuple = (math.inf, math.inf)
+    relief_qalpha_ceiling: float = 3300.0 * K.PSF_DEG
+    relief_sideslip: bool = False
 
     def __post_init__(self):
         check_range("guidance.h_rise_m", self.h_rise_m, 0.0, 5000.0)
@@ -478,6 +567,11 @@ class AtmosphericGuidanceConfig:
         check_range("guidance.q_end_pa", self.q_end_pa, 0.0, 1e5)
         check_range("guidance.accel_gain", self.accel_gain, 0.0, 2.0, lo_open=True)
         check_range("guidance.alim_rate_tau_s", self.alim_rate_tau_s, 0.0, 30.0)
+        check_positive("guidance.relief_qalpha_ceiling", self.relief_qalpha_ceiling)
+        rb = tuple(self.relief_steer_error_rad)
+        if len(rb) != 2 or not (0.0 < rb[0] <= rb[1]) or (math.isinf(rb[0]) != math.isinf(rb[1])):
+            raise InputError("guidance.relief_steer_error_rad", self.relief_steer_error_rad,
+                             "(e1, e2) [rad] with 0 < e1 <= e2, both finite (bounded relief) or both inf (unbounded)")
 
 
 @dataclass
