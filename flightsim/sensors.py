@@ -225,15 +225,21 @@ class PlatformIMU:
         self.walk = np.zeros((n, 3))
         self.carry = np.zeros((n, 3))
         self._noisy = self.vrw > 0 or self.arw > 0
-        self._zero = np.zeros((n, 3))
+        self._noblk = np.zeros((n, 1, 6))
+        self._blk = self._noblk
 
-    def _noise(self):
+    def refill(self) -> None:
+        """Draw the next block of per-frame noise (``_BLOCK`` frames x 6 per run, each run from its own
+        generator) when the current one is used up."""
         if self._j >= _BLOCK:
             self._blk = np.stack([g.standard_normal((_BLOCK, 6)) for g in self.rngs])
             self._j = 0
-        w = self._blk[:, self._j]
-        self._j += 1
-        return w
+
+    def compiled_form(self) -> tuple:
+        """The arrays of ``platform_measure`` (for a compiled executive; state arrays are updated in place):
+        (mis, gb, walk, ab, sf, gsf, gmis, carry, (vrw, arw, quantum, noisy))."""
+        return (self.mis, self.gb, self.walk, self.ab, self.sf, self.gsf, self.gmis, self.carry,
+                np.array([self.vrw, self.arw, self.quantum, 1.0 if self._noisy else 0.0]))
 
     def measure(self, truth: FrameTruth) -> Measurements:
         dt = truth.dt_frame
@@ -241,16 +247,44 @@ class PlatformIMU:
         q = np.empty((n, 4))
         dv = np.empty((n, 3))
         dth = np.empty((n, 3))
-        wv = None
         if self._noisy:
-            w = self._noise()
-            wv = w[:, 0:3] * (self.vrw * math.sqrt(dt))
-            self.walk += w[:, 3:6] * (self.arw * math.sqrt(dt))
-        _platform_frame(np.ascontiguousarray(truth.q_BI), np.ascontiguousarray(truth.dv_sensed_I),
-                        np.ascontiguousarray(truth.dtheta_B), float(truth.t), float(dt), self.mis, self.gb,
-                        self.walk, self.ab, self.sf, self.gsf, self.gmis, self.gb, q, dv, dth)
-        if wv is not None:
-            dv += wv
-        if self.quantum > 0.0:
-            dv, self.carry = quantize_with_carry(dv, self.carry, self.quantum)
+            self.refill()
+            j = self._j
+            self._j += 1
+        else:
+            j = 0
+        blk = self._blk if self._noisy else self._noblk
+        platform_measure(np.ascontiguousarray(truth.q_BI), np.ascontiguousarray(truth.dv_sensed_I),
+                         np.ascontiguousarray(truth.dtheta_B), float(truth.t), float(dt), *self.compiled_form(),
+                         blk, j, q, dv, dth)
         return Measurements(truth.t, dt, q, dv, dth, truth.delta_actual.copy(), truth.engine_on.copy())
+
+
+@njit(cache=True, nogil=True)
+def platform_measure(q, dv, dth, t, dt, mis, gb, walk, ab, sf, gsf, gmis, carry, par, blk, j, q_out, dv_out,
+                     dth_out):
+    """One frame of ``PlatformIMU`` for N runs: the random walks from noise row j of blk (N, B, 6) (par[3] set:
+    velocity noise vrw sqrt(dt), angle walk arw sqrt(dt)), the platform errors (``_platform_frame``), the
+    velocity noise added, and the optional pulse quantisation with remainder carry (par[2] > 0; the same rule as
+    ``quantize_with_carry``). par = (vrw, arw, quantum, noisy); walk and carry are updated in place."""
+    n = q.shape[0]
+    noisy = par[3] != 0.0
+    if noisy:
+        ca = par[1] * math.sqrt(dt)
+        for i in range(n):
+            for c in range(3):
+                walk[i, c] += blk[i, j, 3 + c] * ca
+    _platform_frame(q, dv, dth, t, dt, mis, gb, walk, ab, sf, gsf, gmis, gb, q_out, dv_out, dth_out)
+    if noisy:
+        cv = par[0] * math.sqrt(dt)
+        for i in range(n):
+            for c in range(3):
+                dv_out[i, c] += blk[i, j, c] * cv
+    quantum = par[2]
+    if quantum > 0.0:
+        for i in range(n):
+            for c in range(3):
+                tot = dv_out[i, c] + carry[i, c]
+                out = quantum * np.rint(tot / quantum)
+                carry[i, c] = tot - out
+                dv_out[i, c] = out

@@ -325,6 +325,19 @@ def _pack_winds(winds, n):
 
 
 # ----------------------------------------------------------------------------- executive
+# The loop state of a compiled executive (int64 array ``ctl``; ``gnc.executive``): step counter, frame counter,
+# records written, running trajectories, stage of the frame (0: next frame, 1: resume after the flight software's
+# Python set-up), why it returned (F_* bits), frames before a progress callback (-1: none), last step, record
+# capacity, steps per frame, frames per record, state columns of the IMU increments and deflections, engine
+# groups, parallel advance, parallel outputs.
+(C_K, C_FRAME, C_REC, C_ALIVE, C_STAGE, C_FLAGS, C_LEFT, C_KFINAL, C_NREC, C_DIV, C_RDIV, C_IS, C_ID, C_NG, C_PAR,
+ C_OPAR, C_N) = range(17)
+# why it returned: kernel events to collect, flight-software events, non-finite commands, flight-software stops,
+# the flight software's set-up (stage 1: inside the frame; stage 0: its events), sensor noise to draw, records
+# to grow, the end, a progress callback
+F_EVK, F_FSWEV, F_NONFIN, F_STOP, F_ENGAGE, F_NOISE, F_GROW, F_DONE, F_YIELD = (1 << i for i in range(9))
+
+
 @njit(cache=True, nogil=True)
 def _take_commands(d, on, ucmd, cut_t, t_now, src):
     """If every deflection command d (N,D,2) [rad] is finite: copy it into the actuator commands, ucmd[:, a] =
@@ -347,6 +360,49 @@ def _take_commands(d, on, ucmd, cut_t, t_now, src):
     return True
 
 
+@njit(cache=True, nogil=True)
+def take_commands(d, on, ucmd, cut_t, t_now, src, status, bad):
+    """The executive's take of the flight software's commands: ``_take_commands``; where a deflection is not
+    finite, the runs with one that are still running get status ``ST_NONFINITE`` (and bad[i] = True: the caller
+    books the event), the non-finite deflections are taken as 0 and the engine-off commands are booked.
+    Returns the number of runs stopped."""
+    if _take_commands(d, on, ucmd, cut_t, t_now, src):
+        return 0
+    n, D, G = d.shape[0], d.shape[1], on.shape[1]
+    n_bad = 0
+    for i in range(n):
+        ok = True
+        for r in range(D):
+            if not (math.isfinite(d[i, r, 0]) and math.isfinite(d[i, r, 1])):
+                ok = False
+        for a in range(src.shape[0]):
+            for c in range(2):
+                v = d[i, src[a], c]
+                ucmd[i, a, c] = v if math.isfinite(v) else 0.0
+        for g in range(G):
+            if not on[i, g] and t_now < cut_t[i, g]:
+                cut_t[i, g] = t_now
+        if not ok and status[i] == K.RUNNING:
+            status[i] = K.ST_NONFINITE
+            bad[i] = True
+            n_bad += 1
+    return n_bad
+
+
+@njit(cache=True, nogil=True)
+def book_cutoff(tc, t0, t_now, cut_t, G):
+    """Commanded cutoff times tc (N, 1 or G) [s, absolute] into cut_t[:, :G] (kernel time): the earlier time
+    wins, never before t_now; non-finite: none."""
+    for i in range(cut_t.shape[0]):
+        for g in range(G):
+            c = tc[i, 0 if tc.shape[1] == 1 else g] - t0
+            if math.isfinite(c):
+                if c < t_now:
+                    c = t_now
+                if c < cut_t[i, g]:
+                    cut_t[i, g] = c
+
+
 class Simulation:
     """A configured 6DOF simulation; ``run`` may be called any number of times.
 
@@ -359,13 +415,17 @@ class Simulation:
     stop_on_burnout: stop a trajectory when all its engine groups are off (and no ignition is still to come).
     sequence: a ``flightsim.sequence.Sequence`` of ignition, cutoff, jettison and coast events (None: every
     group with propellant burns from the start, elements leave only at their own depletion).
+    executive: 'auto' (default): the frames run in one compiled loop when the flight software and the sensors
+    offer a compiled form (``compiled_executive(sensors)``, e.g. ``gnc.executive``), else in the Python loop;
+    'python': always the Python loop; 'compiled': the compiled loop or an InputError. Both give the same
+    trajectories (the compiled loop calls the same compiled functions in the same order).
     """
 
     def __init__(self, vehicle: VehicleModel, earth: Earth | None = None, atmosphere=None, wind=None,
                  dt: float = 0.01, fsw_dt: float = 0.1, record_dt: float | None = None,
                  flight_software: FlightSoftware | None = None, sensors: Sensors | None = None,
                  alt_min_m: float | None = 0.0, stop_on_burnout: bool = False, threads: int | None = None,
-                 sequence=None):
+                 sequence=None, executive: str = "auto"):
         if not isinstance(vehicle, VehicleModel):
             raise InputError("vehicle", type(vehicle).__name__, "a flightsim.vehicle.VehicleModel")
         self.vehicle = vehicle
@@ -395,6 +455,9 @@ class Simulation:
         if not isinstance(self.sensors, Sensors):
             raise InputError("simulation.sensors", type(self.sensors).__name__,
                              "an object with reset(n, seed) and measure(truth) -> Measurements")
+        if executive not in ("auto", "python", "compiled"):
+            raise InputError("simulation.executive", executive, "'auto', 'python' or 'compiled'")
+        self.executive = executive
         self.alt_min_m = alt_min_m
         self.stop_on_burnout = stop_on_burnout
         self.threads = threads
@@ -548,6 +611,14 @@ class Simulation:
         # trajectories is rebuilt only when one stops, and the all-running case records without masks
         dt, divider, record_div, running = self.dt, self.divider, self.record_div, K.RUNNING
         run_status = disc[:, 0]       # view: the kernel writes the status codes in place
+        eng = self._compiled_engine(fsw, sens, n, tele)
+        if eng is not None:
+            kst = dict(k=k, frame=frame, rec_i=rec_i, n_alive=n_alive, k_final=k_final, n_rec=n_rec, iS=iS, iD=iD,
+                       nG=nG, use_par=use_par, out_par=n >= 64)
+            k, rec_i, rec_t, rec_x, rec_y, tele = self._run_compiled(
+                eng, kst, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, args_tail, out_tail, rec_t, rec_x,
+                rec_y, tele, events, t_end, progress)
+            n_alive = 0
         while k < k_final and n_alive:
             nsteps = min(divider, k_final - k)
             advance(idx, nsteps, k, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, *args_tail)
@@ -603,6 +674,86 @@ class Simulation:
                          status, reason, t_end, tuple(events), disc[:, 2].copy(),
                          _time.perf_counter() - wall0, x.copy())
 
+    # -- the compiled executive ------------------------------------------------------------------
+    def _compiled_engine(self, fsw, sens, n, tele):
+        """The flight software's compiled loop (``compiled_executive(sensors)``) if it has one for these sensors
+        and telemetry and the executive is not 'python'; else None."""
+        if self.executive == "python" or fsw is None:
+            return None
+        make = getattr(fsw, "compiled_executive", None)
+        eng = make(sens) if make is not None else None
+        src = eng.tele_sources(list(tele)) if eng is not None else None
+        if src is None:
+            if self.executive == "compiled":
+                raise InputError("simulation.executive", "compiled",
+                                 f"a flight software and sensors with a compiled form ({type(fsw).__name__}, "
+                                 f"{type(sens).__name__} have none)")
+            return None
+        eng.start(n, self._veh["nG"], src)
+        return eng
+
+    def _run_compiled(self, eng, kst, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, args_tail, out_tail,
+                      rec_t, rec_x, rec_y, tele, events, t_end, progress):
+        """The frames after the first in the compiled loop ``eng`` (same order and results as the Python loop of
+        ``run``); Python only for events, stops, the flight software's set-ups, record growth and progress."""
+        n = x.shape[0]
+        keys = list(tele)
+        n_rec = kst["n_rec"]
+        tele3 = np.stack([tele[kk] for kk in keys]) if keys else np.zeros((0, n_rec, n))
+        ctl = np.zeros(C_N, np.int64)
+        for c, v in ((C_K, kst["k"]), (C_FRAME, kst["frame"]), (C_REC, kst["rec_i"]), (C_ALIVE, kst["n_alive"]),
+                     (C_KFINAL, kst["k_final"]), (C_NREC, n_rec), (C_DIV, self.divider), (C_RDIV, self.record_div),
+                     (C_IS, kst["iS"]), (C_ID, kst["iD"]), (C_NG, kst["nG"]), (C_PAR, kst["use_par"]),
+                     (C_OPAR, kst["out_par"])):
+            ctl[c] = v
+        fl = np.array([self._t0, self.dt, self.fsw_dt])
+        alive = np.array(alive, np.bool_)
+        bad = np.zeros(n, np.bool_)
+        stop_new = np.zeros(n, np.int8)
+        every = max(1, int(round(1.0 / self.fsw_dt))) if progress is not None else -1
+        while True:
+            ctl[C_LEFT] = every
+            eng.frames(ctl, fl, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, args_tail, out_tail, rec_t,
+                       rec_x, rec_y, tele3, bad, stop_new)
+            flags = int(ctl[C_FLAGS])
+            k = int(ctl[C_K])
+            t = self._t0 + k * self.dt
+            if flags & F_ENGAGE and ctl[C_STAGE] == 1:
+                eng.engage(t)                # the rest of the frame follows in the next call
+                continue
+            if flags & F_NOISE:
+                eng.refill()
+            if flags & F_EVK:
+                self._collect_events(ev, ev_n, events, t_end)
+            if flags & F_NONFIN:
+                for i in np.nonzero(bad)[0]:
+                    events.append({"t": t, "run": int(i), "name": "stop",
+                                   "detail": "non-finite gimbal command from flight software"})
+                    t_end[i] = t
+                bad[:] = False
+            if flags & (F_FSWEV | F_ENGAGE):
+                for i, name, detail in eng.frame_events(flags):
+                    events.append({"t": t, "run": int(i), "name": str(name), "detail": detail})
+            if flags & F_STOP:
+                eng.on_stop(stop_new != 0)
+                for i in np.nonzero(stop_new == 2)[0]:
+                    events.append({"t": t, "run": int(i), "name": "stop", "detail": K.STATUS_NAMES[K.ST_FSW]})
+                    t_end[i] = t
+                stop_new[:] = 0
+            if flags & F_GROW:
+                rec_t = np.concatenate([rec_t, np.empty(n_rec)])
+                rec_x = np.concatenate([rec_x, np.full((n, n_rec, self.nx), np.nan)], axis=1)
+                rec_y = np.concatenate([rec_y, np.full((n, n_rec, K.NY), np.nan)], axis=1)
+                tele3 = np.concatenate([tele3, np.full((len(keys), n_rec, n), np.nan)], axis=1)
+                n_rec *= 2
+                ctl[C_NREC] = n_rec
+            if progress is not None and not flags & F_NOISE:
+                progress(t)
+            if flags & F_DONE:
+                break
+        rec_i = int(ctl[C_REC])
+        return k, rec_i, rec_t, rec_x, rec_y, {kk: tele3[c] for c, kk in enumerate(keys)}
+
     # -- helpers -------------------------------------------------------------------------------
     def _fsw_step(self, fsw, sens, t, x, y, disc, iS, iD, nA, nG, n, events):
         if fsw is None:
@@ -636,22 +787,16 @@ class Simulation:
                 on = np.asarray(on, bool)
             if on.shape != (n, nG):
                 on = np.broadcast_to(on, (n, nG))
-            # common case in one compiled call: all deflections finite -> copied, engine-off commands booked
-            if not _take_commands(d, on, ucmd, cut_t, t_now, src):
-                bad = ~np.all(np.isfinite(d), axis=(1, 2))
-                for i in np.nonzero(bad & (disc[:, 0] == K.RUNNING))[0]:
-                    disc[i, 0] = K.ST_NONFINITE
+            bad = np.zeros(n, np.bool_)
+            if take_commands(d, on, ucmd, cut_t, t_now, src, disc[:, 0], bad):
+                for i in np.nonzero(bad)[0]:
                     events.append({"t": self._t0 + k * self.dt, "run": int(i), "name": "stop",
                                    "detail": "non-finite gimbal command from flight software"})
                     if t_end is not None:
                         t_end[i] = self._t0 + k * self.dt
-                d = np.where(np.isfinite(d), d, 0.0)
-                ucmd[:, :nA] = d[:, src]
-                off = ~on
-                cut_t[:, :nG] = np.where(off, np.minimum(cut_t[:, :nG], t_now), cut_t[:, :nG])
             if cmd.cutoff_time_s is not None:
-                tc = np.broadcast_to(np.asarray(cmd.cutoff_time_s, float) - self._t0, (n, nG))
-                cut_t[:, :nG] = np.minimum(cut_t[:, :nG], np.where(np.isfinite(tc), np.maximum(tc, t_now), np.inf))
+                tc = np.ascontiguousarray(np.broadcast_to(np.asarray(cmd.cutoff_time_s, float), (n, nG)))
+                book_cutoff(tc, self._t0, t_now, cut_t, nG)
         for ev in cmd.events:
             i, name, detail = ev
             events.append({"t": self._t0 + k * self.dt, "run": int(i), "name": str(name), "detail": detail})

@@ -114,21 +114,27 @@ class PegPhase4:
         _mass_at(t - self.t0, self._m_col, self.model.dt_tab, self._mass)
         return self._mass
 
+    def engage(self, t: float, r, v, active) -> None:
+        """PEG's set-up of the runs that enter phase 4 now (active (N,) and not yet engaged): the target plane
+        through the current position r, v (N,3), the engagement time, and the booster burn phase when PEG
+        engages before booster separation."""
+        new = active & ~self.engaged
+        if new.any():
+            for i in np.nonzero(new)[0]:
+                self.peg.set_target(self.target_for(r[i], v[i]), i)
+                self.t_engage[i] = t
+                if self.booster_phase is not None and t < self.booster_phase[0] - 1.0:
+                    t_sep, T_all, m_dep, drop = self.booster_phase
+                    self.peg.set_phases([BurnPhase(T_all, self.ve, m_dep, drop),
+                                         BurnPhase(self.thrust_vac, self.ve, self.m_burnout)], i)
+            self.engaged |= active
+            self.n_engaged = int(np.count_nonzero(self.engaged))
+
     def step(self, t: float, est: dict):
         r, v, phase = est["r_I"], est["v_I"], est["phase"]
         active = np.asarray(phase) == PHASE_DONE
         if self.n_engaged < self.n:
-            new = active & ~self.engaged
-            if new.any():
-                for i in np.nonzero(new)[0]:
-                    self.peg.set_target(self.target_for(r[i], v[i]), i)
-                    self.t_engage[i] = t
-                    if self.booster_phase is not None and t < self.booster_phase[0] - 1.0:
-                        t_sep, T_all, m_dep, drop = self.booster_phase
-                        self.peg.set_phases([BurnPhase(T_all, self.ve, m_dep, drop),
-                                             BurnPhase(self.thrust_vac, self.ve, self.m_burnout)], i)
-                self.engaged |= active
-                self.n_engaged = int(np.count_nonzero(self.engaged))
+            self.engage(t, r, v, active)
         mass = est["mass_kg"] if "mass_kg" in est else self.scheduled_mass(t)
         # a navigated state handed to the plug-in one frame old (nav_age_s) must be dated, or PEG's cutoff time
         # comes out one frame late (AscentFlightSoftware hands it this frame's state: nav_age_s = 0)
@@ -205,14 +211,25 @@ class FullAscentFlightSoftware:
             return cmd
         events = cmd.events
         if p4.n_engaged > self._n_events:
-            events = list(events)
-            for i in np.nonzero(p4.engaged & ~self._events_done)[0]:
-                events.append((int(i), "phase 4: PEG engaged", f"t = {p4.t_engage[i]:.1f} s"))
-                self._events_done[i] = True
-            self._n_events = int(np.count_nonzero(self._events_done))
+            events = self._peg_events(list(events))
         if p4.n_pending == 0:
             return cmd if events is cmd.events else Commands(cmd.delta_cmd, cmd.engine_on, events)
         return self._cutoff(t, cmd, p4.cutoff_time_s, events)
+
+    def _peg_events(self, events: list) -> list:
+        """events + one 'phase 4: PEG engaged' event per run engaged since the last call."""
+        p4 = self.peg4
+        for i in np.nonzero(p4.engaged & ~self._events_done)[0]:
+            events.append((int(i), "phase 4: PEG engaged", f"t = {p4.t_engage[i]:.1f} s"))
+            self._events_done[i] = True
+        self._n_events = int(np.count_nonzero(self._events_done))
+        return events
+
+    def compiled_executive(self, sensors):
+        """The compiled frame loop of this flight software with these sensors (``gnc.executive.CompiledLoop``),
+        or None where it flies in the Python executive."""
+        from .executive import CompiledLoop
+        return CompiledLoop.for_flight_software(self.atm, self, sensors)
 
     def _step_generic(self, t, meas):
         cmd = self.atm.step(t, meas)

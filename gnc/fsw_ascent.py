@@ -270,6 +270,12 @@ class AscentFlightSoftware:
     def telemetry(self) -> dict:
         return self.tele
 
+    def compiled_executive(self, sensors):
+        """The compiled frame loop of this flight software with these sensors (``gnc.executive.CompiledLoop``),
+        or None where it flies in the Python executive (user blocks, a phase-4 object, the Python backend)."""
+        from .executive import CompiledLoop
+        return CompiledLoop.for_flight_software(self, None, sensors)
+
     def messages(self) -> "FK.FswMessages":
         """The messages of the latest frame ((N,) records: nav, onb, air, est, cmd, ev)."""
         return self._M

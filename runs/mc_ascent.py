@@ -63,6 +63,7 @@ import numpy as np
 from flightsim.constants import DEG, PSF_DEG
 from flightsim.fsw import FrameTruth, Measurements
 from flightsim.sensors import PlatformIMU
+from gnc.executive import attitude_monitor
 
 # issue 5's insertion tolerances (the Monte Carlo success criterion ``insertion_ok``)
 INSERTION_TOL = {"altitude_error_m": 100.0, "speed_error_m_s": 0.3, "flight_path_angle_error_deg": 0.01,
@@ -154,11 +155,7 @@ class _PhaseOnlyTelemetry:
         tele = self.fsw.atm.tele
         e = tele.get("e_pitch_rad")
         if e is not None:
-            ea = np.abs(np.nan_to_num(e, nan=0.0)) * (tele["phase"] < 4)
-            np.maximum(self.att_max_rad, ea, out=self.att_max_rad)
-            over = ea > self.att_bound
-            if over.any():
-                self.t_att = np.where(over & ~np.isfinite(self.t_att), t, self.t_att)
+            attitude_monitor(float(t), e, tele["phase"], self.att_bound, self.att_max_rad, self.t_att)
         if cmd.stop is not None:
             new = np.asarray(cmd.stop, bool) & np.isnan(self.nav_stop[:, 0])
             if new.any():
@@ -167,6 +164,12 @@ class _PhaseOnlyTelemetry:
 
     def telemetry(self) -> dict:
         return {"phase": self.fsw.atm.telemetry()["phase"]}
+
+    def compiled_executive(self, sensors):
+        """The flights' frames in the compiled loop (``gnc.executive``) with this monitor, where it has one."""
+        from gnc.executive import CompiledLoop
+        f = self.fsw
+        return CompiledLoop.for_flight_software(f.atm, f, sensors, monitor=self)
 
 
 class _BatchWind:
