@@ -1,0 +1,113 @@
+"""The compiled executive (gnc.executive) against the Python executive of flightsim.sim.
+
+The compiled loop calls the same compiled functions in the same order as the Python loop (kernel advance,
+outputs, sensor model, frame_pre, PEG frame, frame_post, command take, recording), so the bound derived for the
+difference is zero: every recorded state, output, telemetry sample, event, status and end time is required bit
+for bit. Flights: the nominal ascent to orbit (phases 1-4, PEG engagement and precise cutoff, stop by the flight
+software); a Monte Carlo batch with the platform IMU (per-run errors, random walks, pulse quantisation with carry,
+noise refills every 256 frames), the attitude monitor and the navigated state at the stop; a user's plain-Python
+block, which has no compiled form and flies in the Python executive ('auto' falls back, 'compiled' is refused).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from flightsim.errors import InputError
+from flightsim.fsw import IdealSensors
+from flightsim.sim import Simulation
+
+
+def _same_result(a, b):
+    for f in ("t", "x", "y", "t_end", "status", "final_x", "table_clamps"):
+        assert np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True), f
+    assert list(a.telemetry) == list(b.telemetry)
+    for k in a.telemetry:
+        assert np.array_equal(a.telemetry[k], b.telemetry[k], equal_nan=True), k
+    assert a.events == b.events
+    assert a.reason == b.reason
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    from runs.ascent import AscentSetup, build, design_profile
+    setup = AscentSetup(dt=0.02)
+    b = build(setup)
+    prof, _ = design_profile(b, setup)
+    return b, AscentSetup(dt=0.02, accel_profile=prof), prof
+
+
+def _fly(nominal, executive, blocks=None, t_final=None, record_dt=0.3):
+    from runs.ascent import flight_software
+    b, setup, prof = nominal
+    fsw = flight_software(b, setup, prof, blocks=blocks)
+    sim = Simulation(b.vehicle, b.earth, wind=b.w_flight, dt=setup.dt, fsw_dt=b.mission.gnc_dt_s,
+                     flight_software=fsw, record_dt=record_dt, executive=executive)
+    calls = []
+    res = sim.run(b.ic, t_final or setup.t_final, multipliers={"thrust": setup.thrust_scale}, progress=calls.append)
+    return res, fsw, calls
+
+
+def test_nominal_ascent_compiled_equals_python_bit_for_bit(nominal):
+    rp, fp, _ = _fly(nominal, "python")
+    rc, fc, calls = _fly(nominal, "compiled")
+    _same_result(rp, rc)
+    assert rc.reason == ("stopped by flight software",)
+    names = [e["name"] for e in rc.events]
+    assert "phase 4: PEG engaged" in names and "engine cutoff command" in names
+    # the flight software's objects are left as the Python executive leaves them
+    assert np.array_equal(fp.peg4.cutoff_time_s, fc.peg4.cutoff_time_s)
+    assert fp.atm._ph_max == fc.atm._ph_max and fp.peg4.n_pending == fc.peg4.n_pending
+    # progress: at least every second of flight
+    assert np.max(np.diff(calls)) <= 1.0 + 1e-9 and calls[-1] == pytest.approx(rc.t_end[0], abs=0.1)
+
+
+def test_monte_carlo_batch_with_imu_errors_compiled_equals_python(nominal):
+    from flightsim.dispersions import load_spec
+    from runs.cmd_montecarlo import DEFAULT_SPEC
+    from runs.mc_ascent import AscentMC
+    b, setup, prof = nominal
+    flight = AscentMC(tuple(np.asarray(prof.t_s, float)), tuple(np.asarray(prof.pitch_rad, float)), dt=0.05)
+    idx = [0, 1, 2]
+    draws = load_spec(DEFAULT_SPEC).draw_batch(idx, 5)
+    for d in draws:                      # pulse quantisation too (off in the default spec)
+        d["sensors.imu.velocity_quantum"] = 0.01
+    out = {}
+    for ex in ("python", "compiled"):
+        c = flight._ctx()
+        c["sim"].executive = ex
+        out[ex] = flight.fly(draws, idx, keep=True)
+    (mp, bp), (mc, bc) = out["python"], out["compiled"]
+    _same_result(bp.result, bc.result)
+    assert bc.result.t[-1] > 300.0                     # past PEG engagement and 256-frame noise blocks
+    for k in bp.fsw_state:                             # attitude monitor, navigated state at the stop
+        assert np.array_equal(bp.fsw_state[k], bc.fsw_state[k], equal_nan=True), k
+    assert np.array_equal(bp.cutoff_time_s, bc.cutoff_time_s, equal_nan=True)
+    for a, c in zip(mp, mc):
+        assert {k: v for k, v in a.items() if k != "history"} == {k: v for k, v in c.items() if k != "history"}
+    flight._ctx()["sim"].executive = "auto"
+
+
+def test_python_block_flies_in_the_python_executive(nominal):
+    """A plain-Python block has no compiled form: 'auto' flies it in the Python executive (same flight as the
+    default block in the compiled executive: the block calls the default law), 'compiled' refuses it."""
+    from gnc.guidance.atmospheric import steer_with_load_relief
+
+    def my_steering(pg, sg, ts, nav, est, up, ux, cmd):
+        steer_with_load_relief(pg, sg, ts, nav, est, up, ux, cmd)
+
+    res_py, fsw_py, _ = _fly(nominal, "auto", blocks={"steering": my_steering}, t_final=40.0, record_dt=0.1)
+    assert fsw_py.compiled_executive(IdealSensors()) is None
+    res_c, _, _ = _fly(nominal, "compiled", t_final=40.0, record_dt=0.1)
+    _same_result(res_py, res_c)
+    with pytest.raises(InputError, match="executive"):
+        _fly(nominal, "compiled", blocks={"steering": my_steering}, t_final=1.0)
+
+
+def test_executive_setting_is_checked(nominal):
+    b, setup, _ = nominal
+    with pytest.raises(InputError, match="simulation.executive"):
+        Simulation(b.vehicle, b.earth, executive="fast")
