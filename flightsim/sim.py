@@ -680,8 +680,10 @@ class Simulation:
         and telemetry and the executive is not 'python'; else None."""
         if self.executive == "python" or fsw is None:
             return None
-        make = getattr(fsw, "compiled_executive", None)
-        eng = make(sens) if make is not None else None
+        # looked up on the class: a wrapper that forwards attributes to the flight software it wraps (and does
+        # its own work in step) has no compiled form
+        make = getattr(type(fsw), "compiled_executive", None)
+        eng = make(fsw, sens) if make is not None else None
         src = eng.tele_sources(list(tele)) if eng is not None else None
         if src is None:
             if self.executive == "compiled":

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -299,6 +300,9 @@ class CompiledLoop:
         return np.array(out, np.int64)
 
     def start(self, n, nG, tel_src) -> None:
+        # the loop links the kernel's parallel advance: numba's threading layer must be running before the
+        # loop is called (a loop loaded from the disk cache does not start it; without it the call crashes)
+        numba.get_num_threads()
         atm, p4 = self.atm, self.p4
         self.n = n
         self.tel_src = tel_src

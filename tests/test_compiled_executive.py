@@ -34,10 +34,12 @@ def _same_result(a, b):
 @pytest.fixture(scope="module")
 def nominal():
     from runs.ascent import AscentSetup, build, design_profile
-    setup = AscentSetup(dt=0.02)
+    # the default step: a build at another dt earlier in the process changes a later default build slightly
+    # (runs.ascent.build's kick solve; seen with the Python executive too), which other test files would see
+    setup = AscentSetup()
     b = build(setup)
     prof, _ = design_profile(b, setup)
-    return b, AscentSetup(dt=0.02, accel_profile=prof), prof
+    return b, AscentSetup(accel_profile=prof), prof
 
 
 def _fly(nominal, executive, blocks=None, t_final=None, record_dt=0.3):

@@ -15,7 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from flightsim import vehicle as _vehicle_module
 from flightsim.errors import InputError, check_positive
+from flightsim.tablecache import disk_cached
 from flightsim.vehicle import VehicleModel
 from gnc.control.attitude import pitch_trim_s
 from gnc.messages import G_MAX
@@ -40,6 +42,7 @@ def _monotonic_part(a):
 M_COLS = ("m", "cx", "cy", "cz", "Ixx", "Iyy", "Izz")
 
 
+@disk_cached("onboard_schedule", sources=(__file__, _vehicle_module.__file__))    # the second process loads it
 def _schedule(vehicle, t_tab, dt_tab, keep=frozenset(), drop=frozenset()):
     """Nominal mass schedule (K,7), configuration (K,), time of the first jettison [s] (inf: none) (the exact depletion time)
     and the set of elements jettisoned then. keep: elements never jettisoned (held at their depleted mass); drop: elements
