@@ -329,9 +329,9 @@ def _pack_winds(winds, n):
 # records written, running trajectories, stage of the frame (0: next frame, 1: resume after the flight software's
 # Python set-up), why it returned (F_* bits), frames before a progress callback (-1: none), last step, record
 # capacity, steps per frame, frames per record, state columns of the IMU increments and deflections, engine
-# groups, parallel advance, parallel outputs.
+# groups, parallel advance, parallel outputs, actuators (gimbals).
 (C_K, C_FRAME, C_REC, C_ALIVE, C_STAGE, C_FLAGS, C_LEFT, C_KFINAL, C_NREC, C_DIV, C_RDIV, C_IS, C_ID, C_NG, C_PAR,
- C_OPAR, C_N) = range(17)
+ C_OPAR, C_NA, C_N) = range(18)
 # why it returned: kernel events to collect, flight-software events, non-finite commands, flight-software stops,
 # the flight software's set-up (stage 1: inside the frame; stage 0: its events), sensor noise to draw, records
 # to grow, the end, a progress callback
@@ -614,7 +614,7 @@ class Simulation:
         eng = self._compiled_engine(fsw, sens, n, tele)
         if eng is not None:
             kst = dict(k=k, frame=frame, rec_i=rec_i, n_alive=n_alive, k_final=k_final, n_rec=n_rec, iS=iS, iD=iD,
-                       nG=nG, use_par=use_par, out_par=n >= 64)
+                       nG=nG, nA=nA, use_par=use_par, out_par=n >= 64)
             k, rec_i, rec_t, rec_x, rec_y, tele = self._run_compiled(
                 eng, kst, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, args_tail, out_tail, rec_t, rec_x,
                 rec_y, tele, events, t_end, progress)
@@ -691,7 +691,7 @@ class Simulation:
                                  f"a flight software and sensors with a compiled form ({type(fsw).__name__}, "
                                  f"{type(sens).__name__} have none)")
             return None
-        eng.start(n, self._veh["nG"], src)
+        eng.start(n, self._veh["nG"], src, self._veh["nA"], self._src_act, self._src_grp)
         return eng
 
     def _run_compiled(self, eng, kst, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, args_tail, out_tail,
@@ -705,7 +705,7 @@ class Simulation:
         ctl = np.zeros(C_N, np.int64)
         for c, v in ((C_K, kst["k"]), (C_FRAME, kst["frame"]), (C_REC, kst["rec_i"]), (C_ALIVE, kst["n_alive"]),
                      (C_KFINAL, kst["k_final"]), (C_NREC, n_rec), (C_DIV, self.divider), (C_RDIV, self.record_div),
-                     (C_IS, kst["iS"]), (C_ID, kst["iD"]), (C_NG, kst["nG"]), (C_PAR, kst["use_par"]),
+                     (C_IS, kst["iS"]), (C_ID, kst["iD"]), (C_NG, kst["nG"]), (C_NA, kst["nA"]), (C_PAR, kst["use_par"]),
                      (C_OPAR, kst["out_par"])):
             ctl[c] = v
         fl = np.array([self._t0, self.dt, self.fsw_dt])

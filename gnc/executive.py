@@ -66,7 +66,7 @@ def attitude_monitor(t, e_pitch, phase, bound, att_max, t_att):
 
 @njit(cache=True, nogil=True)
 def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, karg, oarg, rec_t, rec_x, rec_y,
-            rec_tel, tel_src, bad, stop_new,
+            rec_tel, tel_src, bad, stop_new, src,
             sens_kind, s_mis, s_gb, s_walk, s_ab, s_sf, s_gsf, s_gmis, s_carry, s_par, s_blk,
             q_m, dv_m, dth_m, tq, tdv, tdth, dl_m, on_m,
             P, S, M, tab, up, ux, delta, cmd_on, tele, ext, uext, prof_t, prof_p, fsw_f, tc_b,
@@ -84,7 +84,7 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
     left = ctl[SIM.C_LEFT]
     k_final, n_rec = ctl[SIM.C_KFINAL], ctl[SIM.C_NREC]
     divider, record_div = ctl[SIM.C_DIV], ctl[SIM.C_RDIV]
-    iS, iD, nG = ctl[SIM.C_IS], ctl[SIM.C_ID], ctl[SIM.C_NG]
+    iS, iD, nG, nA = ctl[SIM.C_IS], ctl[SIM.C_ID], ctl[SIM.C_NG], ctl[SIM.C_NA]
     use_par, out_par = ctl[SIM.C_PAR] != 0, ctl[SIM.C_OPAR] != 0
     t0, dt, fdt = fl[0], fl[1], fl[2]
     t0_fsw, is_accel, has_prof, coast = fsw_f[0], fsw_f[1] != 0.0, fsw_f[2] != 0.0, fsw_f[3]
@@ -128,9 +128,10 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
                 for c in range(3):
                     tdv[i, c] = x[i, iS + c]
                     tdth[i, c] = x[i, iS + 3 + c]
+                for a in range(nA):           # measured deflections per actuator
+                    dl_m[i, a, 0] = x[i, iD + 2 * a]
+                    dl_m[i, a, 1] = x[i, iD + 2 * a + 1]
                 for g in range(nG):
-                    dl_m[i, g, 0] = x[i, iD + 2 * g]
-                    dl_m[i, g, 1] = x[i, iD + 2 * g + 1]
                     on_m[i, g] = disc[i, 3 + g] != 0
             if sens_kind == SENS_PLATFORM:
                 j = 0
@@ -190,7 +191,7 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
         # the take of the commands (engines on: a precise cutoff is booked below)
         t_now = k * dt
         if nG:
-            if SIM.take_commands(delta, cmd_on, ucmd, cut_t, t_now, disc[:, 0], bad):
+            if SIM.take_commands(delta, cmd_on, ucmd, cut_t, t_now, src, disc[:, 0], bad):
                 flags |= SIM.F_NONFIN
             if has_peg and est[E_NPEND] > 0:
                 # FullAscentFlightSoftware's precise cutoff: booked at PEG's time, the stop coast s after it
@@ -299,7 +300,10 @@ class CompiledLoop:
                 return None
         return np.array(out, np.int64)
 
-    def start(self, n, nG, tel_src) -> None:
+    def start(self, n, nG, tel_src, nA=None, src_act=None, src_grp=None) -> None:
+        """Work arrays for n runs of a vehicle with nG engine groups and nA actuators; tel_src from
+        ``tele_sources``; src_act / src_grp: the command row of each actuator for commands per actuator / per
+        group (``flightsim.sim.Simulation``)."""
         # the loop links the kernel's parallel advance: numba's threading layer must be running before the
         # loop is called (a loop loaded from the disk cache does not start it; without it the call crashes)
         numba.get_num_threads()
@@ -309,10 +313,20 @@ class CompiledLoop:
         self.est = np.zeros(E_N, np.int64)
         self.est[E_FIRST] = 1 if atm.first else 0
         self.est[E_NPEND] = p4.n_pending if p4 is not None else 0
+        nA = nG if nA is None else nA
         G = max(nG, 1)
+        dshape = atm._delta.shape[1]
+        if dshape == nA:
+            self.src = src_act if src_act is not None else np.arange(nA, dtype=np.int64)
+        elif dshape == nG:
+            self.src = src_grp if src_grp is not None else np.arange(nG, dtype=np.int64)
+        else:
+            raise ValueError(f"flight software commands {dshape} deflections, expected {nA} (per actuator) or "
+                             f"{nG} (per engine group)")
+        self.src = np.ascontiguousarray(self.src, np.int64)
         self.q_m, self.dv_m, self.dth_m = np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 3))
         self.tq, self.tdv, self.tdth = np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 3))
-        self.dl_m, self.on_m = np.zeros((n, G, 2)), np.zeros((n, G), np.bool_)
+        self.dl_m, self.on_m = np.zeros((n, max(nA, 1), 2)), np.zeros((n, G), np.bool_)
         gc = atm.guidance
         prof = gc.accel_profile
         self.prof_t = np.ascontiguousarray(prof.t_s, float) if prof is not None else np.zeros(2)
@@ -360,11 +374,10 @@ class CompiledLoop:
         else:
             sens = self._sens
         _frames(ctl, fl, self.est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, karg, oarg, rec_t, rec_x,
-                rec_y, rec_tel, self.tel_src, bad, stop_new, self.sens_kind, *sens, self.q_m, self.dv_m, self.dth_m,
-                self.tq, self.tdv, self.tdth, self.dl_m, self.on_m, atm._P, atm._S, atm._M, atm.tables, atm._up,
-                atm._ux, atm._delta, atm._on_all, atm._tele, atm._ext, atm._uext, self.prof_t, self.prof_p,
-                self.fsw_f, self.tc_b,
-                *self._peg_args(), *self.mon)
+                rec_y, rec_tel, self.tel_src, bad, stop_new, self.src, self.sens_kind, *sens, self.q_m, self.dv_m,
+                self.dth_m, self.tq, self.tdv, self.tdth, self.dl_m, self.on_m, atm._P, atm._S, atm._M, atm.tables,
+                atm._up, atm._ux, atm._delta, atm._on_all, atm._tele, atm._ext, atm._uext, self.prof_t, self.prof_p,
+                self.fsw_f, self.tc_b, *self._peg_args(), *self.mon)
         self._sync()
 
     def _sync(self) -> None:
