@@ -57,6 +57,14 @@ def add_arguments(p):
     p.add_argument("--refly", type=int, default=None, metavar="RUN",
                    help="re-fly run RUN of the study in --out alone (bit-identical to its record) and write its full "
                         "time histories and ascent plots to --out/refly_RUN")
+    p.add_argument("--replan", action="store_true",
+                   help="fly the study twice with the same seeds, without and with in-flight re-planning (each run "
+                        "its own onboard wind estimate and Q-alpha re-plan at --replan-time, thesis 6.2-6.4), into "
+                        "--out/without_replan and --out/with_replan; --out/stats.json and mc_replan.png compare them")
+    p.add_argument("--replan-time", type=float, nargs="+", default=[60.0],
+                   help="re-plan request times [s] (default 60, the thesis')")
+    p.add_argument("--relief", default="thesis", choices=("thesis", "bounded", "sideslip", "bounded+sideslip"),
+                   help="load-relief law (runs.mc_ascent.RELIEF_LAWS; default the thesis' pitch relief)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -95,14 +103,25 @@ def check_arguments(args) -> None:
     except InputError as e:
         raise InputError(f"--spec {args.spec}: {e.field}", e.value, e.accepted, e.hint, e.problem) from None
     check_spec(spec, veh)
-    check_out_dir(args.out, args.resume, args.seed, spec.digest(), args.runs,
-                  names={"out_dir": "--out", "resume": "--resume", "seed": "--seed", "spec": "--spec",
-                         "n_runs": "--runs"})
+    for t in getattr(args, "replan_time", [60.0]):
+        if not (math.isfinite(t) and 0.0 < t < 1000.0):
+            raise InputError("--replan-time", t, "request times in (0, 1000) s")
+    for d in _study_dirs(args):
+        check_out_dir(d, args.resume, args.seed, spec.digest(), args.runs,
+                      names={"out_dir": "--out", "resume": "--resume", "seed": "--seed", "spec": "--spec",
+                             "n_runs": "--runs"})
     if args.resume:
         _check_resumed_flight(args)
     C.out_dir(args)
     if args.scheduler is not None:
         C.scheduler_address(args.scheduler)
+
+
+def _study_dirs(args) -> list:
+    """The study directories of this call: --out, or its two sub-studies with --replan."""
+    if getattr(args, "replan", False):
+        return [str(Path(args.out) / "without_replan"), str(Path(args.out) / "with_replan")]
+    return [args.out]
 
 
 def _check_resumed_flight(args) -> None:
@@ -133,7 +152,8 @@ def default_batch_size(n_runs: int, workers: int) -> int:
     return max(1, min(125, math.ceil(n_runs / (2 * max(1, workers)))))
 
 
-def build_study(args, progress: bool = True):
+def build_study(args, progress: bool = True, replan: bool | None = None, out_dir=None):
+    """The Study and its flight function for these options (replan / out_dir: override --replan / --out)."""
     import os
 
     from flightsim.dispersions import load_spec
@@ -141,11 +161,14 @@ def build_study(args, progress: bool = True):
     from runs.mc_ascent import AscentMC, insertion_success
 
     spec = load_spec(args.spec)
+    rp = bool(getattr(args, "replan", False)) if replan is None else replan
     flight = AscentMC.design(args.vehicle, args.mission, dt=args.dt, record_dt=args.record_dt,
-                             sensors=not args.ideal_imu)
+                             sensors=not args.ideal_imu, replan=rp,
+                             replan_times_s=tuple(getattr(args, "replan_time", [60.0])),
+                             relief=getattr(args, "relief", "thesis"))
     workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     bs = args.batch_size or default_batch_size(args.runs, workers)
-    study = Study(flight, spec, n_runs=args.runs, seed=args.seed, out_dir=args.out, batch_size=bs,
+    study = Study(flight, spec, n_runs=args.runs, seed=args.seed, out_dir=out_dir or args.out, batch_size=bs,
                   workers=args.workers, scheduler=args.scheduler, timeout_s=args.timeout, resume=args.resume,
                   progress=progress, success=insertion_success if args.success == "insertion" else None)
     return study, flight
@@ -171,9 +194,81 @@ def refly_main(args) -> int:
 
 
 def main(args) -> int:
-    from flightsim.constants import PSF_DEG
     if args.refly is not None:
         return refly_main(args)
+    if not getattr(args, "replan", False):
+        return run_one(args)
+    import copy
+    rc, stats = 0, {}
+    for name, rp in (("without_replan", False), ("with_replan", True)):
+        a = copy.copy(args)
+        a.out, a.replan = str(Path(args.out) / name), rp
+        print(f"== {name} ({a.out})")
+        rc |= run_one(a)
+        stats[name] = json.loads((Path(a.out) / "stats.json").read_text())
+    cmp_ = replan_comparison(stats["without_replan"], stats["with_replan"],
+                             Path(args.out) / "without_replan", Path(args.out) / "with_replan")
+    from flightsim.study.store import write_json_atomic
+    write_json_atomic(Path(args.out) / "stats.json", cmp_)
+    if not args.no_plots:
+        from runs import mc_plots
+        mc_plots.replan_comparison(cmp_, Path(args.out) / "mc_replan.png")
+    for name in ("without_replan", "with_replan"):
+        c = cmp_[name]
+        print(f"  {name}: success {c['success']['count']} of {c['success']['runs']} (90 % lower bound "
+              f"{c['success']['lower_90']:.4f}); on-orbit mass of the successes {c['on_orbit_mass_kg']['mean']:,.0f} kg; "
+              f"median propellant margin {c['propellant_margin_kg']['p50']:,.0f} kg; "
+              + "; ".join(f"{k} x{v}" for k, v in c["failure_classes"].items() if v))
+    print(f"  paired (same runs): {json.dumps(cmp_['paired'])}")
+    print(f"  wrote {args.out}/stats.json" + ("" if args.no_plots else " and mc_replan.png"))
+    return rc
+
+
+def replan_comparison(st0: dict, st1: dict, dir0, dir1) -> dict:
+    """stats.json of ``--replan``: success, failure classes, fuel pad (propellant margin) and payload (on-orbit
+    mass) without and with re-planning, and the paired differences run by run (same seeds, same draws)."""
+    import numpy as np
+    import pandas as pd
+    t0 = pd.read_csv(Path(dir0) / "runs.csv").set_index("run").sort_index()
+    t1 = pd.read_csv(Path(dir1) / "runs.csv").set_index("run").sort_index()
+    for t in (t0, t1):            # columns a study without any success (or re-plan) does not have
+        for k in ("on_orbit_mass_kg", "propellant_margin_kg", "max_qalpha_psf_deg"):
+            if k not in t:
+                t[k] = np.nan
+
+    def q(x):
+        x = np.asarray(x, float)
+        x = x[np.isfinite(x)]
+        if not x.size:
+            return {"n": 0}
+        return {"n": int(x.size), "mean": float(x.mean()), "p1": float(np.percentile(x, 1)),
+                "p50": float(np.percentile(x, 50)), "p99": float(np.percentile(x, 99))}
+
+    def part(st, t):
+        return {"success": st.get("success"), "failure_classes": st.get("failure_classes"),
+                "on_orbit_mass_kg": q(t.get("on_orbit_mass_kg", [])),
+                "propellant_margin_kg": q(t.get("propellant_margin_kg", [])),
+                "max_qalpha_psf_deg": q(t.get("max_qalpha_psf_deg", []))}
+    out = {"without_replan": part(st0, t0), "with_replan": part(st1, t1)}
+    ok0, ok1 = t0["outcome"] == "success", t1["outcome"] == "success"
+    dm = (t1["propellant_margin_kg"] - t0["propellant_margin_kg"]).to_numpy(float)
+    out["paired"] = {"runs": int(len(t0)), "saved_by_replan": int((ok1 & ~ok0).sum()),
+                     "lost_by_replan": int((ok0 & ~ok1).sum()),
+                     "propellant_margin_change_kg": q(dm)}
+    if "replan_qalpha_psf_deg" in t1 and "replan_predicted_mass_kg" in t1:
+        out["with_replan"]["replan_qalpha_psf_deg"] = q(t1["replan_qalpha_psf_deg"])
+        out["with_replan"]["replan_pad_met_predicted_fraction"] = float(np.nanmean(
+            t1["replan_pad_met_predicted"].to_numpy(float))) if t1["replan_pad_met_predicted"].notna().any() else None
+        out["with_replan"]["replan_predicted_minus_flown_kg"] = q(
+            (t1["replan_predicted_mass_kg"] - t1["on_orbit_mass_kg"]).to_numpy(float))
+    out["definition"] = ("same study twice (same seed, spec and draws per run): without and with the in-flight "
+                         "re-plan; fuel pad = propellant_margin_kg (left at cutoff, negative: lacking), payload = "
+                         "on_orbit_mass_kg of the successes")
+    return out
+
+
+def run_one(args) -> int:
+    from flightsim.constants import PSF_DEG
     study, flight = build_study(args, progress=not args.quiet)
     from runs.mc_ascent import FLIGHT_FILE, save_flight
     out = Path(args.out)

@@ -297,6 +297,22 @@ class _Replanning:
 
 REPLAN_STATE = ("rp_qa", "rp_mass", "rp_req", "rp_pad", "rp_cur")
 
+RELIEF_LAWS = ("thesis", "bounded", "sideslip", "bounded+sideslip")
+"""Load-relief laws a study can fly (``gnc.guidance.atmospheric``): the thesis' pitch relief (default), the bounded
+relief (Q-alpha limit rising from 2,750 towards 3,300 psf-deg as the steering error grows from 5 to 15 deg), the
+sideslip (total-angle) relief, or both."""
+
+
+def relief_overrides(relief: str) -> dict:
+    """AtmosphericGuidanceConfig settings of a load-relief law of ``RELIEF_LAWS``."""
+    from flightsim.constants import DEG
+    over = {}
+    if "bounded" in relief:
+        over.update(relief_steer_error_rad=(5.0 * DEG, 15.0 * DEG), relief_qalpha_ceiling=3300.0 * PSF_DEG)
+    if "sideslip" in relief:
+        over["relief_sideslip"] = True
+    return over
+
 
 @dataclass(frozen=True)
 class AscentMC:
@@ -323,6 +339,12 @@ class AscentMC:
     replan: bool = False
     replan_times_s: tuple = (60.0,)
     pad_fraction: float = 0.0015
+    relief: str = "thesis"
+
+    def __post_init__(self):
+        if self.relief not in RELIEF_LAWS:
+            from flightsim.errors import InputError
+            raise InputError("relief", self.relief, ", ".join(RELIEF_LAWS))
 
     def check_spec(self, spec) -> None:
         """Refuse dispersions this flight function would not fly (module function ``check_spec``)."""
@@ -347,14 +369,15 @@ class AscentMC:
     def _ctx(self):
         """Per-process cache of the built vehicle, mission and flight software (not pickled)."""
         key = (self.vehicle, self.mission, self.dt, self.record_dt, self.qalpha_limit_psf_deg, self.profile_t_s[1:4],
-               len(self.profile_t_s), self.replan, tuple(self.replan_times_s), self.pad_fraction)
+               len(self.profile_t_s), self.replan, tuple(self.replan_times_s), self.pad_fraction, self.relief)
         c = _CACHE.get(key)
         if c is None:
             from gnc.guidance.atmospheric import AccelDirectionProfile
             from runs.ascent import AscentSetup, build, flight_software
             from vehicles import load_wind_profile
             setup = AscentSetup(vehicle=self.vehicle, mission=self.mission, dt=self.dt,
-                                qalpha_limit_psf_deg=self.qalpha_limit_psf_deg)
+                                qalpha_limit_psf_deg=self.qalpha_limit_psf_deg,
+                                guidance_overrides=relief_overrides(self.relief))
             b = build(setup)
             prof = AccelDirectionProfile(np.array(self.profile_t_s), np.array(self.profile_pitch_rad))
             from vehicles.loader import _resolve
@@ -787,7 +810,8 @@ def save_flight(flight: AscentMC, out_dir) -> None:
     import json
     from pathlib import Path
     d = {k: getattr(flight, k) for k in ("vehicle", "mission", "dt", "record_dt", "history_dt", "t_final", "sensors",
-                                         "qalpha_limit_psf_deg", "replan", "replan_times_s", "pad_fraction")}
+                                         "qalpha_limit_psf_deg", "replan", "replan_times_s", "pad_fraction",
+                                         "relief")}
     d["replan_times_s"] = list(d["replan_times_s"])
     d["profile_t_s"], d["profile_pitch_rad"] = list(flight.profile_t_s), list(flight.profile_pitch_rad)
     p = Path(out_dir)

@@ -314,7 +314,9 @@ def plot_all(study, metric: str, wind_param: str = "wind.profile.scale", qalpha_
     """The standard plots, in the study directory (with ``qalpha_limits`` and ``gimbal_limit_deg`` also the
     margins and the one-page report)."""
     res = load_study(study) if not hasattr(study, "records") else study
-    out = [histograms(res), metric_vs_draw(res, metric, wind_param)]
+    out = [histograms(res)]
+    if metric in res.table and wind_param in res.table:       # (no success: no on-orbit mass to plot)
+        out.append(metric_vs_draw(res, metric, wind_param))
     if qalpha_limits is not None and gimbal_limit_deg is not None:
         out.append(margins(res, qalpha_limits, gimbal_limit_deg))
         out.append(report(res, qalpha_limits, gimbal_limit_deg))
@@ -324,3 +326,44 @@ def plot_all(study, metric: str, wind_param: str = "wind.profile.scale", qalpha_
     except ValueError:
         pass  # no histories returned
     return out
+
+
+def replan_comparison(cmp_: dict, out) -> Path:
+    """mc_replan.png of ``flightsim montecarlo --replan``: success probability (with its 95 % interval) and the
+    failures by class, without and with in-flight re-planning, and the propellant margin (fuel pad) and on-orbit
+    mass quantiles of both (the same runs and draws)."""
+    names = ("without_replan", "with_replan")
+    fig, ax = plt.subplots(1, 3, figsize=(13, 4.2))
+    for i, nm in enumerate(names):
+        su = cmp_[nm]["success"] or {}
+        p = su.get("probability", float("nan"))
+        lo, hi = su.get("interval_95", (p, p))
+        ax[0].bar(i, 100 * p, color=f"C{i}")
+        ax[0].errorbar(i, 100 * p, yerr=[[100 * (p - lo)], [100 * (hi - p)]], color="k", capsize=4)
+        ax[0].text(i, 100 * p, f"{su.get('count', 0)}/{su.get('runs', 0)}", ha="center", va="bottom", fontsize=8)
+    ax[0].set(xticks=[0, 1], xticklabels=["without re-plan", "with re-plan"], ylabel="success [%] (95 % interval)",
+              ylim=(0, 105))
+    classes = sorted({k for nm in names for k, v in (cmp_[nm]["failure_classes"] or {}).items() if v})
+    w = 0.38
+    for i, nm in enumerate(names):
+        fc = cmp_[nm]["failure_classes"] or {}
+        ax[1].barh(np.arange(len(classes)) + (i - 0.5) * w, [fc.get(c, 0) for c in classes], height=w,
+                   color=f"C{i}", label=nm.replace("_", " "))
+    ax[1].set(yticks=np.arange(len(classes)), yticklabels=classes, xlabel="failed runs (first cause)")
+    ax[1].legend(fontsize=7)
+    for i, nm in enumerate(names):
+        for k, (key, mk) in enumerate((("propellant_margin_kg", "o"), ("on_orbit_mass_kg", "s"))):
+            s = cmp_[nm][key]
+            if s.get("n"):
+                ax[2].errorbar(k + (i - 0.5) * 0.2, s["p50"] / 1e3, yerr=[[(s["p50"] - s["p1"]) / 1e3],
+                                                                         [(s["p99"] - s["p50"]) / 1e3]],
+                               fmt=mk, color=f"C{i}", capsize=3, label=nm.replace("_", " ") if k == 0 else None)
+    ax[2].set(xticks=[0, 1], xticklabels=["propellant margin\n(fuel pad)", "on-orbit mass\n(successes)"],
+              ylabel="median, p1-p99 [t]")
+    ax[2].set_yscale("symlog", linthresh=10)
+    ax[2].legend(fontsize=7)
+    pr = cmp_.get("paired", {})
+    fig.suptitle(f"Monte Carlo without / with in-flight re-planning, same {pr.get('runs', '?')} runs: "
+                 f"{pr.get('saved_by_replan', 0)} saved, {pr.get('lost_by_replan', 0)} lost by re-planning",
+                 fontsize=10)
+    return _save(fig, Path(out))

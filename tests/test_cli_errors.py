@@ -105,6 +105,8 @@ CASES = [
     (["montecarlo", "--record-dt", "0.15"], ["--record-dt", "0.15", "multiple"]),
     (["montecarlo", "--record-dt", "0"], ["--record-dt", "0.0"]),
     (["montecarlo", "--batch-size", "0"], ["--batch-size", "0"]),
+    (["montecarlo", "--replan", "--replan-time", "0"], ["--replan-time", "0.0", "(0, 1000) s"]),
+    (["montecarlo", "--relief", "none"], ["--relief", "invalid choice: 'none'"]),
     (["montecarlo", "--workers", "-1"], ["--workers", "-1"]),
     (["montecarlo", "--timeout", "0"], ["--timeout", "0.0"]),
     (["montecarlo", "--seed", "-1"], ["--seed", "-1"]),
