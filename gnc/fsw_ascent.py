@@ -181,6 +181,8 @@ class AscentFlightSoftware:
             raise InputError("backend", self.backend, "'numba' or 'python'")
         if self.model.n_groups > MSG.G_MAX:
             raise InputError("model.n_groups", self.model.n_groups, f"1..{MSG.G_MAX} engine groups")
+        if self.model.n_act > MSG.G_MAX:
+            raise InputError("model.n_act", self.model.n_act, f"1..{MSG.G_MAX} actuators (gimbals)")
         self.c_rate = F.design_rate_filter(e.tau_rate_s, self.dt)
         self.c_alpha = F.design_alpha_filter(e.alpha_omega_n, e.alpha_zeta, self.dt, e.alpha_form)
         self.c_dir = F.design_lowpass(e.tau_accel_dir_s, self.dt)
@@ -248,7 +250,7 @@ class AscentFlightSoftware:
         self._S, self._M = S, M
         self._flat = (*self._P, *S, *M, self.tables)       # the frame's records flat (faster dispatch)
         G = self.model.n_groups
-        self._delta = np.zeros((n, G, 2))
+        self._delta = np.zeros((n, self.model.n_act, 2))      # gimbal commands per actuator
         self._tele = np.full((n, len(FK.TELE)), np.nan)
         self._uext = np.zeros((n, 3))
         self._ext = np.zeros(n, bool)
@@ -281,6 +283,9 @@ class AscentFlightSoftware:
         return self._M
 
     def step(self, t: float, meas: Measurements) -> Commands:
+        if meas.delta_actual.shape[1:] != self._delta.shape[1:]:      # the compiled blocks index it unchecked
+            raise InputError("measurements.delta_actual.shape", meas.delta_actual.shape,
+                             f"(N, {self._delta.shape[1]}, 2): one row per actuator (gimbal) of the onboard model")
         gc = self.guidance
         flag = self._is_accel or self._ph_max >= PHASE_DONE
         pe = gc.accel_profile(t - self.t0) if (flag and gc.accel_profile is not None) else 0.0

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-G_MAX = 6
-"""Largest number of engine groups a compiled flight software handles."""
+G_MAX = 12
+"""Largest number of engine groups, and of actuators (gimbals), a compiled flight software handles."""
 
 
 def _dt(fields):
@@ -38,10 +38,12 @@ ONBOARD = _dt([
     ("m", "f8"), ("cg", "f8", (3,)), ("J", "f8", (3,)),       # scheduled mass [kg], centre of mass [m], inertia
     ("cfg", "i8"),                                            # aerodynamic configuration index
     ("p_amb", "f8"), ("rho", "f8"), ("a_snd", "f8"),          # onboard atmosphere at the navigated altitude
-    ("n_groups", "i8"),
-    ("thrust", "f8", (G_MAX,)),                               # thrust per group [N] (0 if not running)
-    ("dx", "f8", (G_MAX,)), ("dz", "f8", (G_MAX,)),           # thrust point minus centre of mass [m]
+    ("n_groups", "i8"), ("n_act", "i8"),                      # engine groups, actuators (gimbals)
+    ("thrust", "f8", (G_MAX,)),                               # thrust per actuator [N] (0 if not running)
+    ("dx", "f8", (G_MAX,)), ("dz", "f8", (G_MAX,)),           # its mount point minus centre of mass [m]
     ("cant", "f8", (G_MAX,)),                                 # installed pitch cant [rad]
+    ("dy", "f8", (G_MAX,)),                                   # mount point minus centre of mass, y [m]
+    ("act_g", "i8", (G_MAX,)),                                # engine group of each actuator
     ("F_thr", "f8", (3,)), ("M_thr", "f8", (3,)),             # modelled thrust force, moment (body) [N, N m]
     ("eps_T", "f8"),                                          # angle of the trimmed resultant towards +z_B [rad]
     ("separated", "b1"), ("t_sep", "f8"),                     # booster separation detected, its time [s]

@@ -23,12 +23,12 @@ from . import atmospheric_ascent as A
 def frame_cost(model, site, cfg, ic, n, backend, frames):
     fsw = AscentFlightSoftware(model, site, cfg, backend=backend)
     fsw.reset(n, 0.0)
-    G = model.n_groups
+    G, A_ = model.n_groups, model.n_act         # engine discretes per group, gimbals per actuator
     q = np.repeat(ic.q_BI, n, axis=0)
     up = ic.r_I / np.linalg.norm(ic.r_I)
-    m = Measurements(0.0, 0.1, q, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, G, 2)), np.ones((n, G), bool))
+    m = Measurements(0.0, 0.1, q, np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, A_, 2)), np.ones((n, G), bool))
     fsw.step(0.0, m)
-    m = Measurements(0.1, 0.1, q, np.repeat(up * 1.27, n, axis=0), np.zeros((n, 3)), np.zeros((n, G, 2)),
+    m = Measurements(0.1, 0.1, q, np.repeat(up * 1.27, n, axis=0), np.zeros((n, 3)), np.zeros((n, A_, 2)),
                      np.ones((n, G), bool))
     for k in range(3):
         fsw.step(0.1 * (k + 1), m)

@@ -73,8 +73,10 @@ def state_at(res, veh, mis, pmodel, k, phase):
 def sixdof_series(res):
     import numpy as np
     g = np.arctan2(-res["vD_m_s"][0], np.hypot(res["vN_m_s"][0], res["vE_m_s"][0]))
+    # the core's pitch deflection: its lumped gimbal, or the mean of its engines' own gimbals
+    core = [n for n in res.state_names if n.startswith("delta_core engines") and n.endswith("_pitch_rad")]
     return {"t": res.t, "alpha": res["alpha_rad"][0], "gamma": g, "h": res["alt_m"][0],
-            "delta": res["delta_core engines_pitch_rad"][0]}
+            "delta": np.mean([res[n][0] for n in core], axis=0)}
 
 
 def compare(tr, six, t0, t1):

@@ -113,11 +113,11 @@ def test_liftoff_output_and_measurements_only(setup):
     for be in ("numba", "python"):
         fsw = AscentFlightSoftware(model, site, A.guidance_config(args, mis, "bucket"), backend=be)
         fsw.reset(1, 0.0)
-        G = model.n_groups
-        m0 = Measurements(0.0, 0.1, ic.q_BI.copy(), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, G, 2)),
+        G, A_ = model.n_groups, model.n_act        # engine groups (discretes), actuators (gimbals)
+        m0 = Measurements(0.0, 0.1, ic.q_BI.copy(), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, A_, 2)),
                           np.ones((1, G), bool))
         c = fsw.step(0.0, m0)
-        assert np.all(np.isfinite(c.delta_cmd)) and c.delta_cmd.shape == (1, G, 2)
+        assert np.all(np.isfinite(c.delta_cmd)) and c.delta_cmd.shape == (1, A_, 2)
         tl = fsw.telemetry()
         assert tl["alpha_hat_rad"][0] == 0.0 and tl["phase"][0] == PHASE_RISE
         # first frame of flight: 1.3 g of thrust acceleration along the thrust axis, no rotation
@@ -131,7 +131,7 @@ def test_liftoff_output_and_measurements_only(setup):
         assert np.all(np.isfinite(c1.delta_cmd))
         # 1.3 m/s after one frame: the attitude alpha (5 deg, the thrust tilt) is faded by V/30 m/s
         assert abs(tl["alpha_hat_rad"][0]) < 5e-3 and tl["airdata_weight"][0] == 0.0
-        assert np.all(np.abs(c1.delta_cmd) <= model.limit[None, :, None])
+        assert np.all(np.abs(c1.delta_cmd) <= model.limit[model.actuator_group][None, :, None])
         assert up_B[0] > 0.99
 
 

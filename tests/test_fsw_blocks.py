@@ -43,27 +43,36 @@ def test_frame_runs_the_slots_in_the_declared_order():
 
 
 def test_onboard_block_thrust_mass_and_trimmed_resultant(model):
-    """Thrust = Tvac - p Aexit per running group; mass row = the schedule; the trimmed resultant's moment is
-    zero (eps_T is the angle of a force through the centre of mass)."""
+    """Thrust = Tvac - p Aexit per running group, shared equally by its actuators (engines with their own
+    gimbal); mass row = the schedule; the trimmed resultant's moment is zero (eps_T is the angle of a force
+    through the centre of mass)."""
     tab = pack_onboard(model)
     p = onboard_params(model, True).view(np.recarray)[0]
     s = MSG.record(ONB_STATE)
     onb = MSG.record(MSG.ONBOARD)
     G_ = model.n_groups
+    A_ = model.n_act
+    ag = model.actuator_group
     on = np.ones(G_, bool)
     on[-1] = False
-    onboard(p, s, tab, 20.0, True, 0.1, 5000.0, np.zeros((G_, 2)), np.zeros((G_, 2)), on, onb, np.zeros(3))
+    onboard(p, s, tab, 20.0, True, 0.1, 5000.0, np.zeros((A_, 2)), np.zeros((A_, 2)), on, onb, np.zeros(3))
     pa = model.atmosphere_at(np.array([5000.0]))[0, 0]
-    T = np.maximum(model.Tvac - pa * model.Aexit, 0.0) * on
-    assert np.allclose(onb.thrust[:G_], T, rtol=1e-15)
+    Tg = np.maximum(model.Tvac - pa * model.Aexit, 0.0) * on
+    T = Tg[ag] / np.bincount(ag)[ag]
+    assert onb.n_act == A_ and onb.n_groups == G_
+    assert np.allclose(onb.thrust[:A_], T, rtol=1e-15)
+    assert np.allclose(np.bincount(ag, weights=onb.thrust[:A_]), Tg, rtol=1e-15)
     row, cfg = model.mass_at(20.0)
+    assert np.allclose(onb.dy[:A_], model.actuator_positions[:, 1] - row[2], atol=1e-12)
     assert onb.m == row[0] and onb.cfg == cfg and onb.J[1] == row[5]
     # eps_T: the thrust at cant + trim passes through the centre of mass
-    d, _ = C.pitch_trim(T[None, :], onb.dx[:G_], onb.dz[:G_], model.cant_pitch)
-    e = model.cant_pitch + d[0]
-    M = np.sum(T * (onb.dz[:G_] * np.cos(e) - onb.dx[:G_] * np.sin(e)))
+    cant = model.cant_pitch[ag]
+    d, _ = C.pitch_trim(T[None, :], onb.dx[:A_], onb.dz[:A_], cant)
+    e = cant + d[0]
+    M = np.sum(T * (onb.dz[:A_] * np.cos(e) - onb.dx[:A_] * np.sin(e)))
     assert abs(M) < 1e-9 * np.sum(T) * 40.0
     assert onb.eps_T == pytest.approx(math.atan2(np.sum(T * np.sin(e)), np.sum(T * np.cos(e))), abs=1e-15)
+
 
 
 def test_air_data_block_recovers_alpha_and_wind(model):

@@ -13,9 +13,13 @@ properties and thrust. The nozzle gain is therefore ``K_N / K_v`` and the rate-l
 grows: the thesis multiplies the rate error by a nozzle gain ``K_N K_v`` whose product with the vehicle gain is
 kept scheduled; here the schedule divides by K_v so that ``K_N`` [1/s] is the rate-loop bandwidth itself.
 
-Pitch uses one common deflection for all running groups; yaw and roll use the yaw deflections of the groups
-(roll from their differential, possible because the booster's thrust line is offset from the core's in z).
-With a single running group, yaw is controlled and roll is left free (no roll authority).
+The allocation works on thrust lines: the actuators (gimbals) of the onboard model, one per engine where the engines
+gimbal alone, else one per lumped group. Pitch uses one common deflection for all running lines; the yaw and roll
+moments go to every line's pitch and yaw deflections by the minimum-norm pseudo-inverse of the linearised mount
+geometry (``allocate_s``: roll from differential yaw of lines at different z -- the booster's and the core's, or the
+core's own engines on their ring -- and differential pitch of lines at different y). With a single lumped line on
+the axis roll has no authority and is dropped, yaw is still exact. At a gimbal limit the roll part is given up first
+(``roll_scale_s``).
 Trim: ``delta_trim`` nulls the thrust moment about the scheduled centre of mass in closed form (below);
 aerodynamic moments are left to the feedback and its integrator.
 Anti-windup: on an axis whose command is clipped at a gimbal limit, the integrator does not integrate errors of
@@ -113,25 +117,27 @@ def pitch_trim_s(T, dx, dz, cant, G):
 
 
 @njit(**JIT)
-def pitch_with_fixed_group_s(T, dx, dz, cant, G, M_y, g_fix, delta_fix):
-    """Common pitch deflection [rad] of the groups other than g_fix giving the thrust pitch moment M_y [N m]
-    with g_fix held at delta_fix: ``A cos d + B sin d = M_y - M_fix`` (A, B over the others), two Newton steps
-    from zero (the solution is a few degrees).
+def pitch_with_fixed_group_s(T, dx, dz, cant, G, M_y, g_fix, delta_fix, grp):
+    """Common pitch deflection [rad] of the thrust lines not in group g_fix giving the thrust pitch moment M_y
+    [N m] with those of g_fix held at delta_fix: ``A cos d + B sin d = M_y - M_fix`` (A, B over the others), two
+    Newton steps from zero (the solution is a few degrees).
 
-    Arguments: T (G,) group thrusts [N]; dx, dz (G,) thrust-point offsets from the centre of mass along body x
-    and z [m]; cant (G,) installed pitch cant [rad]; G the number of groups; M_y [N m]; g_fix the held group;
-    delta_fix its deflection [rad].
+    Arguments: T (G,) thrusts of the G thrust lines (actuators, or lumped groups) [N]; dx, dz (G,) their offsets
+    from the centre of mass along body x and z [m]; cant (G,) installed pitch cant [rad]; G their number; M_y
+    [N m]; g_fix the held group; delta_fix its deflection [rad]; grp (G,) the group of each line.
     """
     Ao = 0.0
     Bo = 0.0
+    R = M_y
     for g in range(G):
-        if g != g_fix:
+        if grp[g] != g_fix:
             cc_ = math.cos(cant[g])
             sc_ = math.sin(cant[g])
             Ao += T[g] * (dz[g] * cc_ - dx[g] * sc_)
             Bo -= T[g] * (dz[g] * sc_ + dx[g] * cc_)
-    ef = cant[g_fix] + delta_fix
-    R = M_y - T[g_fix] * (dz[g_fix] * math.cos(ef) - dx[g_fix] * math.sin(ef))
+        else:
+            ef = cant[g] + delta_fix
+            R -= T[g] * (dz[g] * math.cos(ef) - dx[g] * math.sin(ef))
     d = 0.0
     for _ in range(2):
         fv = Ao * math.cos(d) + Bo * math.sin(d) - R
@@ -160,6 +166,122 @@ def allocate_yaw_roll_s(T, dx, dz, G, Mx, Mz):
     if det > 1e-6 * max(S11 * S22, 1e-300):
         return (S22 * Mx - S12 * Mz) / det, (S11 * Mz - S12 * Mx) / det
     return 0.0, Mz / (S22 if S22 > 0 else 1.0)
+
+
+@njit(**JIT)
+def allocate_s(T, dx, dy, dz, ep, G, Mx, My, Mz, u):
+    """Minimum-norm allocation of body moment increments (Mx, My, Mz) [N m] to the pitch and yaw deflections of
+    G thrust lines (the pseudo-inverse ``u = B^T (B B^T)^+ M`` of the linearised mount geometry).
+
+    Thrust line a (thrust T[a] [N], mount offset (dx, dy, dz)[a] from the centre of mass [m], pitch angle ep[a]
+    = cant + present pitch deflection [rad]) at small yaw: a yaw deflection adds the force ``T (0, 1, 0)`` and so
+    the moment ``T (-dz, 0, dx)`` per radian; a pitch deflection adds ``T (-sin ep, 0, cos ep)``, the moment
+    ``T (dy cos ep, -(dz sin ep + dx cos ep), dy sin ep)``. Differential deflection of engines at different dy
+    (pitch) or dz (yaw) therefore rolls the vehicle. The 3x3 Gram matrix ``S = B B^T`` is factored in the order
+    yaw, pitch, roll with a pivot dropped when it is below 1e-9 of its diagonal (a moment axis with no authority,
+    e.g. roll with one lumped gimbal on the axis): that axis gets nothing and the others are still exact.
+    Writes u (G,2) = (pitch, yaw) deflection increments [rad]; returns the number of axes with authority.
+    """
+    S = np.zeros((3, 3))
+    for a in range(G):
+        if T[a] <= 0.0:
+            continue
+        ce, se = math.cos(ep[a]), math.sin(ep[a])
+        # columns of B for this line: pitch (bp0, bp1, bp2), yaw (by0, 0, by2)
+        bp0, bp1, bp2 = T[a] * dy[a] * ce, -T[a] * (dz[a] * se + dx[a] * ce), T[a] * dy[a] * se
+        by0, by2 = -T[a] * dz[a], T[a] * dx[a]
+        S[0, 0] += bp0 * bp0 + by0 * by0
+        S[0, 1] += bp0 * bp1
+        S[0, 2] += bp0 * bp2 + by0 * by2
+        S[1, 1] += bp1 * bp1
+        S[1, 2] += bp1 * bp2
+        S[2, 2] += bp2 * bp2 + by2 * by2
+    S[1, 0], S[2, 0], S[2, 1] = S[0, 1], S[0, 2], S[1, 2]
+    # LDL^T in the order (2, 1, 0) with pivots dropped: solve S lam = M on the axes with authority
+    order = (2, 1, 0)
+    m = np.array([Mx, My, Mz])
+    L = np.zeros((3, 3))
+    D = np.zeros(3)
+    keep = np.zeros(3, np.bool_)
+    n_ok = 0
+    col = np.zeros(3)
+    for ii in range(3):
+        i = order[ii]
+        # column i of the Schur complement: S[j, i] minus the kept pivots' parts (j = i gives the pivot)
+        for jj in range(ii, 3):
+            j = order[jj]
+            v = S[j, i]
+            for kk in range(ii):
+                k = order[kk]
+                if keep[k]:
+                    v -= L[j, k] * L[i, k] * D[k]
+            col[j] = v
+        d = col[i]
+        if d > 1e-9 * S[i, i] and d > 0.0:
+            keep[i] = True
+            D[i] = d
+            n_ok += 1
+            for jj in range(ii + 1, 3):
+                L[order[jj], i] = col[order[jj]] / d
+    # forward (L y = m), diagonal, backward (L^T lam = z) over the kept axes
+    y = np.zeros(3)
+    for ii in range(3):
+        i = order[ii]
+        if not keep[i]:
+            continue
+        v = m[i]
+        for kk in range(ii):
+            k = order[kk]
+            if keep[k]:
+                v -= L[i, k] * y[k]
+        y[i] = v
+    lam = np.zeros(3)
+    for ii in range(2, -1, -1):
+        i = order[ii]
+        if not keep[i]:
+            continue
+        v = y[i] / D[i]
+        for jj in range(ii + 1, 3):
+            j = order[jj]
+            if keep[j]:
+                v -= L[j, i] * lam[j]
+        lam[i] = v
+    for a in range(G):
+        if T[a] <= 0.0:
+            u[a, 0] = 0.0
+            u[a, 1] = 0.0
+            continue
+        ce, se = math.cos(ep[a]), math.sin(ep[a])
+        u[a, 0] = T[a] * (dy[a] * ce * lam[0] - (dz[a] * se + dx[a] * ce) * lam[1] + dy[a] * se * lam[2])
+        u[a, 1] = T[a] * (-dz[a] * lam[0] + dx[a] * lam[2])
+    return n_ok
+
+
+@njit(**JIT)
+def roll_scale_s(base, roll, lim, on, G):
+    """Largest k in [0, 1] with |base + k roll| <= lim for every running thrust line and both axes (base (G,2)
+    the pitch and yaw commands without the roll part, roll (G,2) the roll part [rad], lim (G,) [rad], on (G,)
+    thrust > 0): roll is the axis given up first at a gimbal limit (pitch and yaw keep their full command)."""
+    k = 1.0
+    for a in range(G):
+        if not on[a]:
+            continue
+        for j in range(2):
+            b = base[a, j]
+            r = roll[a, j]
+            if abs(b) >= lim[a]:
+                if b * r > 0.0:
+                    k = 0.0
+                continue
+            if r > 0.0:
+                kk = (lim[a] - b) / r
+            elif r < 0.0:
+                kk = (-lim[a] - b) / r
+            else:
+                continue
+            if kk < k:
+                k = kk
+    return max(k, 0.0)
 
 
 @njit(**JIT)
@@ -232,18 +354,27 @@ def attitude_errors_s(nav, onb, cmd, az, p4_thrust):
 
 
 @njit(**JIT)
-def control_law(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0, J1, J2, wh, delta_out):
-    """PI attitude loop and rate loop scheduled on K_v (``b_y/J_yy``), trim of the asymmetric thrust,
-    minimum-norm yaw/roll allocation, separation pre-trim (from ``p.pt_t0``), gimbal limits (G,) [rad] and
-    anti-windup, for body errors e [rad] and pitch feed-forward w_ff [rad/s]. Writes delta_out (G,2) [rad];
-    returns ``(delta_trim [rad], b_y [N m/rad], commanded pitch acceleration [rad/s^2], pitch saturated)``.
+def control_law(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0, J1, J2, wh, delta_out, dy_,
+                gr_):
+    """PI attitude loop and rate loop scheduled on K_v (``b_y/J_yy``), trim of the asymmetric thrust, control
+    allocation to the G thrust lines (actuators: one per engine, or a lumped group), separation pre-trim (from
+    ``p.pt_t0``), gimbal limits (G,) [rad] and anti-windup, for body errors e [rad] and pitch feed-forward w_ff
+    [rad/s]. Writes delta_out (G,2) [rad]; returns ``(delta_trim [rad], b_y [N m/rad], commanded pitch
+    acceleration [rad/s^2], pitch saturated)``.
+
+    Allocation: pitch is the common deflection ``delta_trim + J_yy wdot_y / b_y`` (or the pre-trim pair); the
+    yaw moment ``J_zz wdot_z`` and the roll moment ``J_xx wdot_x`` are allocated apart by the minimum-norm
+    pseudo-inverse of the mount geometry with zero moment on the other axes (``allocate_s``: differential yaw of
+    lines at different z, differential pitch of lines at different y). At a gimbal limit the roll part is scaled
+    back first (``roll_scale_s``), pitch and yaw keep their command, then every deflection is clipped.
 
     Arguments: p the (1,) CTRL_PARAMS record; s this run's CTRL_STATE record (integ (3,) the PI integrators [rad
     s]), updated; limit (G,) gimbal limits [rad]; ts time since reset [s]; dt the frame [s]; e0, e1, e2_ the
     roll, pitch, yaw errors [rad]; w_ff [rad/s]; T (G,) thrusts [N]; dxg, dzg (G,) thrust-point offsets from the
-    centre of mass [m]; cant (G,) pitch cant [rad]; G the number of groups; J0, J1, J2 the principal inertias
-    [kg m^2]; wh (3,) the estimated body rate [rad/s]; delta_out (G,2) the commanded deflections (pitch, yaw)
-    [rad], written.
+    centre of mass [m]; cant (G,) pitch cant [rad]; G the number of thrust lines; J0, J1, J2 the principal
+    inertias [kg m^2]; wh (3,) the estimated body rate [rad/s]; delta_out (G,2) the commanded deflections (pitch,
+    yaw) [rad], written; dy_ (G,) the offsets along y [m]; gr_ (G,) the engine group of each line (the pre-trim
+    holds the lines of group p.pt_g).
     """
     d_trim, b_y = pitch_trim_s(T, dxg, dzg, cant, G)
     wdc0, ii0 = pi_rate_s(e0, 0.0, s.integ[0], wh[0], p.K_P[0], p.K_I[0], p.K_N[0], dt, p.w_max[0])
@@ -251,28 +382,46 @@ def control_law(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0
     wdc2, ii2 = pi_rate_s(e2_, 0.0, s.integ[2], wh[2], p.K_P[2], p.K_I[2], p.K_N[2], dt, p.w_max[2])
     by = b_y if abs(b_y) > 1.0 else 1.0
     dp = d_trim + J1 * wdc1 / by
-    l1, l2 = allocate_yaw_roll_s(T, dxg, dzg, G, J0 * wdc0, J2 * wdc2)
     # separation pre-trim: group gf ramped to its post-separation trim, the others take the moment
     pre = False
     gf = p.pt_g
-    if ts >= p.pt_t0 and G >= 2:
+    if ts >= p.pt_t0:
         for g in range(G):
-            if g != gf and T[g] > 0:
+            if gr_[g] != gf and T[g] > 0:
                 pre = True
     d_fix = 0.0
     d_oth = 0.0
     if pre:
         frac = _clip((ts - p.pt_t0) / p.pt_ramp, 0.0, 1.0)
         d_fix = d_trim + frac * (p.pt_dpost - d_trim)
-        d_oth = pitch_with_fixed_group_s(T, dxg, dzg, cant, G, J1 * wdc1, gf, d_fix)
-    sat_p = False
-    sat_y = False
+        d_oth = pitch_with_fixed_group_s(T, dxg, dzg, cant, G, J1 * wdc1, gf, d_fix, gr_)
+    # pitch: the common deflection (or the pre-trim pair); roll and yaw: the minimum-norm allocation of the
+    # moments to every line's pitch and yaw deflections with no pitch moment (allocate_s), each axis apart so
+    # that roll can be scaled back alone at a gimbal limit
+    base = np.empty((G, 2))
+    rollp = np.empty((G, 2))
+    ep = np.empty(G)
+    on = np.empty(G, np.bool_)
     for g in range(G):
-        lim = limit[g]
         rawp = dp
         if pre:
-            rawp = d_fix if g == gf else d_oth
-        rawy = -dzg[g] * T[g] * l1 + dxg[g] * T[g] * l2
+            rawp = d_fix if gr_[g] == gf else d_oth
+        base[g, 0] = rawp
+        ep[g] = cant[g] + rawp
+        on[g] = T[g] > 0
+    allocate_s(T, dxg, dy_, dzg, ep, G, 0.0, 0.0, J2 * wdc2, delta_out)
+    for g in range(G):
+        base[g, 0] += delta_out[g, 0]
+        base[g, 1] = delta_out[g, 1]
+    n_ax = allocate_s(T, dxg, dy_, dzg, ep, G, J0 * wdc0, 0.0, 0.0, rollp)
+    k = roll_scale_s(base, rollp, limit, on, G)
+    sat_p = False
+    sat_y = False
+    sat_r = k < 1.0
+    for g in range(G):
+        lim = limit[g]
+        rawp = base[g, 0] + k * rollp[g, 0]
+        rawy = base[g, 1] + k * rollp[g, 1]
         cp = _clip(rawp, -lim, lim)
         cy = _clip(rawy, -lim, lim)
         delta_out[g, 0] = cp
@@ -282,8 +431,9 @@ def control_law(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0
                 sat_p = True
             if cy != rawy:
                 sat_y = True
-    # anti-windup: undo the integration on an axis clipped in the direction of its demand
-    s.integ[0] = s.integ[0] if (sat_y and _sign(e0) == _sign(wdc0)) else ii0
+    # anti-windup: undo the integration on an axis clipped in the direction of its demand (roll: also when its
+    # command was scaled back)
+    s.integ[0] = s.integ[0] if ((sat_y or sat_r) and _sign(e0) == _sign(wdc0)) else ii0
     s.integ[1] = s.integ[1] if (sat_p and _sign(e1) == _sign(wdc1)) else ii1
     s.integ[2] = s.integ[2] if (sat_y and _sign(e2_) == _sign(wdc2)) else ii2
     return d_trim, b_y, wdc1, sat_p
@@ -350,9 +500,9 @@ def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
         blend_direction_s(p, s, dt, nav, onb, cmd.u_I, u)
         cmd.u_I[0], cmd.u_I[1], cmd.u_I[2] = u[0], u[1], u[2]
     e0, e1, e2_ = attitude_errors_s(nav, onb, cmd, p.az, p.p4_thrust)
-    d_trim, _b, _w, sat_p = control_law(p, s, tab.groups[:, 5], ts, dt, e0, e1, e2_, cmd.w_ff, onb.thrust, onb.dx,
-                                        onb.dz, onb.cant, onb.n_groups, onb.J[0], onb.J[1], onb.J[2], est.w_hat,
-                                        delta_out)
+    d_trim, _b, _w, sat_p = control_law(p, s, tab.acts[:, 5], ts, dt, e0, e1, e2_, cmd.w_ff, onb.thrust, onb.dx,
+                                        onb.dz, onb.cant, onb.n_act, onb.J[0], onb.J[1], onb.J[2], est.w_hat,
+                                        delta_out, onb.dy, onb.act_g)
     return d_trim, sat_p
 
 
@@ -387,7 +537,8 @@ def pitch_with_fixed_group(T, dx, dz, cant, M_y, g_fix: int, delta_fix):
     df = np.broadcast_to(np.asarray(delta_fix, float), (n,))
     out = np.empty((n, G))
     for i in range(n):
-        out[i] = pitch_with_fixed_group_s(T[i], dx[i], dz[i], c[i], G, My[i], int(g_fix), df[i])
+        out[i] = pitch_with_fixed_group_s(T[i], dx[i], dz[i], c[i], G, My[i], int(g_fix), df[i],
+                                          np.arange(G, dtype=np.int64))
         out[i, g_fix] = df[i]
     return out
 
@@ -424,10 +575,10 @@ def pi_rate_law(e, w_ff, integ, w_hat, Kp, Ki, Kn, dt, w_max=np.inf):
 
 
 @njit(**JIT)
-def _control_batch(p, S, limit, dt, e, w_ff, T, dx, dz, cant, J, wh, delta, info):
+def _control_batch(p, S, limit, dt, e, w_ff, T, dx, dz, cant, J, wh, delta, info, dy, grp):
     for i in range(S.shape[0]):
         d, b, w, sat = control_law(p, S[i], limit, -math.inf, dt, e[i, 0], e[i, 1], e[i, 2], w_ff[i, 1], T[i], dx,
-                                   dz, cant, T.shape[1], J[0], J[1], J[2], wh[i], delta[i])
+                                   dz, cant, T.shape[1], J[0], J[1], J[2], wh[i], delta[i], dy, grp)
         info[i, 0], info[i, 1], info[i, 2], info[i, 3] = d, b, w, 1.0 if sat else 0.0
 
 
@@ -447,15 +598,19 @@ class AttitudeController:
         self.state = np.zeros(n, CTRL_STATE)
         self.integ = self.state["integ"]
 
-    def step(self, e, w_ff, w_hat, J_diag, T, dx, dz, cant_pitch, limit):
+    def step(self, e, w_ff, w_hat, J_diag, T, dx, dz, cant_pitch, limit, dy=None, groups=None):
         """e, w_ff, w_hat (N,3) [rad, rad/s] (w_ff: the pitch component is used); J_diag (3,) [kg m^2]; T (N,G)
-        [N]; dx, dz (G,) [m] thrust points relative to the centre of mass; cant_pitch, limit (G,) [rad]."""
+        [N] per thrust line (actuator); dx, dz (G,) [m] thrust points relative to the centre of mass; cant_pitch,
+        limit (G,) [rad]; dy (G,) [m] (default 0); groups (G,) the engine group of each line (default: each its
+        own), for the separation pre-trim."""
         T = np.ascontiguousarray(np.asarray(T, float))
         n, G = T.shape
         delta = np.zeros((n, G, 2))
         info = np.zeros((n, 4))
         f = lambda x: np.ascontiguousarray(np.asarray(x, float))
+        dy = np.zeros(G) if dy is None else f(dy)
+        grp = np.arange(G, dtype=np.int64) if groups is None else np.ascontiguousarray(groups, np.int64)
         _control_batch(self.params[0], self.state, f(limit), self.dt, f(e), f(w_ff), T, f(dx), f(dz), f(cant_pitch),
-                       f(J_diag), f(w_hat), delta, info)
+                       f(J_diag), f(w_hat), delta, info, dy, grp)
         return delta, {"delta_trim": info[:, 0], "b_y": info[:, 1], "wdot_c": np.stack(
             [np.zeros(n), info[:, 2], np.zeros(n)], axis=1), "sat_pitch": info[:, 3] > 0.5}

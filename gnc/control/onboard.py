@@ -97,6 +97,10 @@ class OnboardModel:
 
     Fields also: dh_tab the altitude step of the atmosphere table [m]; atm (H,3) its rows (p [Pa], rho [kg/m^3],
     a [m/s]); rate_act (G,) actuator rate limits [rad/s]; pos (G,3) the thrust points [m].
+
+    Actuators (gimbals; ``flightsim.vehicle.EngineGroup.mounts_m``): act_group (A,) the group of each, act_pos
+    (A,3) its mount point [m] (None: one per group at the group's thrust point). Each has its group's cant,
+    limit and actuator, and an equal share of the group's thrust.
     """
 
     t_tab: np.ndarray
@@ -121,6 +125,8 @@ class OnboardModel:
     cfg_sep: np.ndarray | None = None
     t_sep_nominal: float = math.inf
     sep_groups_on: np.ndarray | None = None
+    act_group: np.ndarray | None = None
+    act_pos: np.ndarray | None = None
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleModel, atmosphere=None, t_max_s: float = 700.0, dt_tab: float = 0.5,
@@ -152,7 +158,8 @@ class OnboardModel:
                    np.array([g.n_engines * g.exit_area_m2 for g in grs]), aero, h, float(dh_m),
                    np.stack([p, rho, a_s], axis=1), np.array([g.actuator_tau_s for g in grs], float),
                    np.array([g.actuator_rate_rad_s for g in grs], float), mass_att, cfg_att, mass_sep, cfg_sep,
-                   t_sep, np.array([g.element not in first_set for g in grs], bool))
+                   t_sep, np.array([g.element not in first_set for g in grs], bool), vehicle.actuator_group,
+                   np.concatenate([g.actuator_positions_m for g in grs], axis=0))
 
     def frame_average_weight(self, dt: float) -> np.ndarray:
         """(G,) weight w with ``mean(delta over a frame) = delta_end + w (delta_start - delta_end)`` for the
@@ -165,6 +172,27 @@ class OnboardModel:
     @property
     def n_groups(self) -> int:
         return self.pos.shape[0]
+
+    @property
+    def actuator_group(self) -> np.ndarray:
+        """(A,) group of each actuator (one per group when the model has no actuator data)."""
+        return np.arange(self.n_groups) if self.act_group is None else np.asarray(self.act_group, np.int64)
+
+    @property
+    def n_act(self) -> int:
+        """Number of actuators (gimbals) A."""
+        return int(self.actuator_group.size)
+
+    @property
+    def actuator_share(self) -> np.ndarray:
+        """(A,) each actuator's share of its group's thrust."""
+        ag = self.actuator_group
+        return 1.0 / np.bincount(ag, minlength=self.n_groups)[ag]
+
+    @property
+    def actuator_positions(self) -> np.ndarray:
+        """(A,3) mount points [m]."""
+        return np.asarray(self.pos if self.act_pos is None else self.act_pos, float)
 
     def mass_at(self, t_since_liftoff: float):
         """(row (7,), aero config index) at the time since lift-off [s] (linear interpolation, held at the end)."""
@@ -213,19 +241,22 @@ JIT = dict(cache=True, nogil=True, fastmath=False)
 # the onboard-model block (compiled, one source; OnboardModel's batched methods call the same functions)
 # ----------------------------------------------------------------------------------------------------------------
 OnboardTables = namedtuple("OnboardTables",
-                           "mass cfg groups thr atm a_mach a_alpha a_CN a_xcp a_n a_S mass_att cfg_att mass_sep cfg_sep")
+                           "mass cfg groups thr atm a_mach a_alpha a_CN a_xcp a_n a_S mass_att cfg_att mass_sep cfg_sep "
+                           "acts act_g")
 """Packed onboard model (``pack_onboard``): mass (K,7) ``M_COLS``; cfg (K,) int; groups (G,8) [x, y, z, cant_p,
 cant_y, limit, actuator tau, actuator rate]; thr (G,2) [Tvac, Aexit]; atm (H,3) [p, rho, a]; per aerodynamic
 configuration c: a_mach (C,nM), a_alpha (C,nA), a_CN and a_xcp (C,nM,nA) (padded), a_n (C,2) [nM, nA], a_S (C,);
-mass_att/cfg_att, mass_sep/cfg_sep: the schedule before / after the detected separation (``OnboardModel``)."""
+mass_att/cfg_att, mass_sep/cfg_sep: the schedule before / after the detected separation (``OnboardModel``);
+acts (A,9) per actuator [mount x, y, z, cant_p, cant_y, limit, tau, rate, share of the group's thrust], act_g (A,)
+its group."""
 
 ONB_PARAMS = np.dtype([("dt_tab", "f8"), ("h_top", "f8"), ("dh", "f8"), ("n_groups", "i8"), ("thrust_ref", "b1"),
                        ("sep_t_nom", "f8"), ("sep_arm_s", "f8"), ("sep_ratio", "f8"), ("sep_n", "i8"),
-                       ("sep_backup_s", "f8")], align=True)
+                       ("sep_backup_s", "f8"), ("n_act", "i8")], align=True)
 """Onboard-model parameters: schedule step [s], atmosphere table top and step [m], number of engine groups;
 thrust_ref: report the attitude of the trimmed thrust resultant (eps_T), else 0; separation detector
 (``separation_detect_s``): nominal separation [s] (inf: none), arming lead [s], threshold ratio, persistence
-[frames], clock backup after the nominal time [s]."""
+[frames], clock backup after the nominal time [s]; number of actuators (gimbals)."""
 
 ONB_STATE = np.dtype([("d_prev", "f8", (G_MAX, 2)), ("a_prev", "f8"), ("a_prev2", "f8"), ("a_ref", "f8"),
                       ("a_sum", "f8"), ("n_sum", "i8"), ("n_low", "i8"), ("sep", "b1"), ("t_sep", "f8")],
@@ -261,10 +292,13 @@ def pack_onboard(md: "OnboardModel") -> OnboardTables:
     ca = md.cfg if md.cfg_att is None else md.cfg_att
     ms = md.mass if md.mass_sep is None else md.mass_sep
     cs = md.cfg if md.cfg_sep is None else md.cfg_sep
+    ag = md.actuator_group
+    acts = np.column_stack([md.actuator_positions, groups[ag, 3:8], md.actuator_share])
     return OnboardTables(np.ascontiguousarray(md.mass, float), md.cfg.astype(np.int64), groups,
                          np.column_stack([md.Tvac, md.Aexit]), np.ascontiguousarray(md.atm, float), am, aa, acn, ax,
                          an, aS, np.ascontiguousarray(ma, float), np.asarray(ca).astype(np.int64),
-                         np.ascontiguousarray(ms, float), np.asarray(cs).astype(np.int64))
+                         np.ascontiguousarray(ms, float), np.asarray(cs).astype(np.int64),
+                         np.ascontiguousarray(acts, float), np.ascontiguousarray(ag, np.int64))
 
 
 def separation_drop_ratio(md: "OnboardModel") -> float:
@@ -299,6 +333,7 @@ def onboard_params(md: "OnboardModel", thrust_ref: bool = True, sep_arm_s: float
     p["sep_t_nom"] = md.t_sep_nominal if r < 0.95 else math.inf
     p["sep_arm_s"], p["sep_ratio"], p["sep_n"], p["sep_backup_s"] = sep_arm_s, 0.5 * (1.0 + r), sep_persist, \
         sep_backup_s
+    p["n_act"] = md.n_act
     return p
 
 
@@ -479,7 +514,8 @@ def onboard(p, s, tab, ts, first, dt, alt, delta_meas, delta_cmd_prev, engine_on
     moment with the frame-averaged measured deflections (actuator model between the measured start and end
     values: at low Q the normal thrust of a 1 deg deflection is several times the aerodynamic normal force, so
     the end-of-frame value would corrupt the aerodynamic estimate after every command change), and the angle
-    eps_T of the trimmed thrust resultant. delta_meas, delta_cmd_prev (G,2) [rad]; engine_on (G,); dv_I (3,) the
+    eps_T of the trimmed thrust resultant. delta_meas, delta_cmd_prev (A,2) [rad] per actuator (gimbal; onb.thrust,
+    dx, dy, dz, cant are per actuator too); engine_on (G,) per group; dv_I (3,) the
     frame's sensed increment [m/s] for the separation detector (``separation_detect_s``): the mass properties and
     aerodynamic configuration are the attached schedule until the separation is detected, then the separated one
     (not the clock). Fills onb.
@@ -508,33 +544,37 @@ def onboard(p, s, tab, ts, first, dt, alt, delta_meas, delta_cmd_prev, engine_on
     atm_v = np.empty(3)
     atmosphere_s(tab.atm, p.h_top, p.dh, alt, atm_v)
     onb.p_amb, onb.rho, onb.a_snd = atm_v[0], atm_v[1], atm_v[2]
-    G = p.n_groups
-    onb.n_groups = G
-    groups, thr = tab.groups, tab.thr
+    onb.n_groups = p.n_groups
+    G = p.n_act                  # the thrust lines below are the actuators (per engine, or a lumped group)
+    onb.n_act = G
+    acts, thr, ag = tab.acts, tab.thr, tab.act_g
     Fsx = Fsy = Fsz = 0.0
     Mtx = Mty = Mtz = 0.0
-    for g in range(G):
-        Tg = max(thr[g, 0] - atm_v[0] * thr[g, 1], 0.0) * (1.0 if engine_on[g] else 0.0)
-        onb.thrust[g] = Tg
-        d0 = delta_meas[g, 0]
-        d1 = delta_meas[g, 1]
+    for a in range(G):
+        g = ag[a]
+        Tg = max(thr[g, 0] - atm_v[0] * thr[g, 1], 0.0) * (1.0 if engine_on[g] else 0.0) * acts[a, 8]
+        onb.thrust[a] = Tg
+        d0 = delta_meas[a, 0]
+        d1 = delta_meas[a, 1]
         if not first:
-            d0 = actuator_average_s(s.d_prev[g, 0], delta_cmd_prev[g, 0], d0, groups[g, 6], groups[g, 7], dt)
-            d1 = actuator_average_s(s.d_prev[g, 1], delta_cmd_prev[g, 1], d1, groups[g, 6], groups[g, 7], dt)
-        s.d_prev[g, 0] = delta_meas[g, 0]
-        s.d_prev[g, 1] = delta_meas[g, 1]
-        ep = groups[g, 3] + d0
-        eyw = groups[g, 4] + d1
+            d0 = actuator_average_s(s.d_prev[a, 0], delta_cmd_prev[a, 0], d0, acts[a, 6], acts[a, 7], dt)
+            d1 = actuator_average_s(s.d_prev[a, 1], delta_cmd_prev[a, 1], d1, acts[a, 6], acts[a, 7], dt)
+        s.d_prev[a, 0] = delta_meas[a, 0]
+        s.d_prev[a, 1] = delta_meas[a, 1]
+        ep = acts[a, 3] + d0
+        eyw = acts[a, 4] + d1
         cey = math.cos(eyw)
         f0 = Tg * math.cos(ep) * cey
         f1 = Tg * math.sin(eyw)
         f2 = Tg * math.sin(ep) * cey
-        ax_ = groups[g, 0] - cgx
-        ay_ = groups[g, 1] - cgy
-        az_ = groups[g, 2] - cgz
-        onb.dx[g] = ax_
-        onb.dz[g] = az_
-        onb.cant[g] = groups[g, 3]
+        ax_ = acts[a, 0] - cgx
+        ay_ = acts[a, 1] - cgy
+        az_ = acts[a, 2] - cgz
+        onb.dx[a] = ax_
+        onb.dy[a] = ay_
+        onb.dz[a] = az_
+        onb.cant[a] = acts[a, 3]
+        onb.act_g[a] = g
         Mtx += ay_ * f2 - az_ * f1
         Mty += az_ * f0 - ax_ * f2
         Mtz += ax_ * f1 - ay_ * f0

@@ -14,6 +14,10 @@ needs, with integer frame counters per run (no floating-point rate drift):
   executive should shut the engines down at ``t_cutoff`` inside that frame when it can (at several g, 0.1 s of
   late cut-off is metres per second of over-speed).
 
+PEG commands a thrust direction only (two degrees of freedom); roll is not PEG's: the attitude block commands it
+explicitly (``gnc.control.attitude.attitude_errors_s``: the body y axis held horizontal about the commanded
+thrust axis), and the per-engine gimbals hold it by differential deflection (``allocate_s``).
+
 Units SI, vectors inertial (ECI).
 """
 
