@@ -147,6 +147,10 @@ class AscentSummary:
         Wall time of the whole ``fly`` call (design run included) [s].
     events : tuple of dict
         Every recorded event: ``{"t": s, "name": str, "detail": str}``.
+    max_roll_error_deg : float
+        Largest roll error about the trimmed thrust axis over the flight [deg] (``roll_error_deg``).
+    max_sideslip_after_peg_deg, max_qalpha_after_peg_psf_deg : float
+        Peak truth sideslip [deg] and Q|alpha_total| [psf deg] from PEG engagement on (NaN without phase 4).
     """
 
     vehicle: str
@@ -183,6 +187,9 @@ class AscentSummary:
     dt_s: float
     wall_time_s: float
     events: tuple = ()
+    max_roll_error_deg: float = NAN
+    max_sideslip_after_peg_deg: float = NAN
+    max_qalpha_after_peg_psf_deg: float = NAN
 
     def as_dict(self) -> dict:
         """The fields as a plain dict (events as a list)."""
@@ -414,6 +421,29 @@ class Ascent:
         return Flight(res, summary_of(b, s, res, m, wall), design_res, prof, m)
 
 
+def roll_error_deg(res: SimResult, azimuth_rad: float, run: int = 0) -> np.ndarray:
+    """Roll error [deg] per record of run ``run``: the rotation about the trimmed thrust axis (body x turned by
+    the flight software's eps_T towards +z) that takes the body y axis onto the commanded one -- in phases 1-3
+    horizontal and perpendicular to the launch azimuth ``azimuth_rad``, in phase 4 horizontal and perpendicular to
+    the thrust axis (what ``gnc.control.attitude.attitude_errors_s`` commands). From the attitude matrix, so it has
+    no Euler-angle singularity near the vertical (the 3-2-1 phi does)."""
+    psi, th, ph = res["psi_rad"][run], res["theta_rad"][run], res["phi_rad"][run]
+    cps, sps, cth, sth, cph, sph = np.cos(psi), np.sin(psi), np.cos(th), np.sin(th), np.cos(ph), np.sin(ph)
+    xB = np.stack([cth * cps, cth * sps, -sth], -1)                               # rows of C_BN
+    yB = np.stack([sph * sth * cps - cph * sps, sph * sth * sps + cph * cps, sph * cth], -1)
+    zB = np.stack([cph * sth * cps + sph * sps, cph * sth * sps - sph * cps, cph * cth], -1)
+    eps = np.nan_to_num(res["eps_thrust_rad"][run]) if "eps_thrust_rad" in res.telemetry else np.zeros_like(psi)
+    xT = np.cos(eps)[:, None] * xB + np.sin(eps)[:, None] * zB
+    yc = np.tile([-math.sin(azimuth_rad), math.cos(azimuth_rad), 0.0], (xT.shape[0], 1))
+    if "phase" in res.telemetry:
+        y4 = np.cross([0.0, 0.0, 1.0], xT)
+        p4 = res["phase"][run] >= 4
+        yc[p4] = (y4 / np.linalg.norm(y4, axis=1)[:, None])[p4]
+    yb = yB - np.sum(yB * xT, 1)[:, None] * xT
+    yc = yc - np.sum(yc * xT, 1)[:, None] * xT
+    return np.degrees(np.arctan2(np.sum(np.cross(yb, yc) * xT, 1), np.sum(yb * yc, 1)))
+
+
 def summary_of(b: AscentBuild, setup: AscentSetup, res: SimResult, metrics: dict, wall: float | None = None,
                run: int = 0) -> AscentSummary:
     """The typed summary of run ``run`` from its result and its outcome (``classify_flight``)."""
@@ -437,6 +467,10 @@ def summary_of(b: AscentBuild, setup: AscentSetup, res: SimResult, metrics: dict
     if not math.isfinite(meco):
         meco = t_of(lambda n: n == "engine cutoff command")
     qmax = float(np.nanmax(q))
+    e_roll = np.abs(roll_error_deg(res, b.site.azimuth_rad, run))
+    t_peg = t_of(lambda n: n.startswith("phase 4"))
+    after = (res.t >= t_peg) & np.isfinite(qa)
+    beta = np.abs(res["beta_rad"][run])
     return AscentSummary(
         vehicle=b.vehicle.name, mission=b.mission.name, status=res.reason[run], reached_orbit=ok,
         failure=reason, failure_class=fclass, failure_time_s=float(metrics.get("failure_time_s", NAN)) if not ok else NAN,
@@ -453,7 +487,10 @@ def summary_of(b: AscentBuild, setup: AscentSetup, res: SimResult, metrics: dict
         meco_s=meco, max_gimbal_deg=max_gimbal, flight_wind=b.w_flight.name, design_wind=b.w_design.name,
         thrust_scale=float(setup.thrust_scale), dt_s=float(setup.dt),
         wall_time_s=float(wall if wall is not None else res.wall_time_s),
-        events=tuple({"t": round(float(e["t"]), 3), "name": e["name"], "detail": str(e["detail"])} for e in ev))
+        events=tuple({"t": round(float(e["t"]), 3), "name": e["name"], "detail": str(e["detail"])} for e in ev),
+        max_roll_error_deg=float(np.nanmax(e_roll)) if np.isfinite(e_roll).any() else NAN,
+        max_sideslip_after_peg_deg=float(np.nanmax(beta[after])) / DEG if after.any() else NAN,
+        max_qalpha_after_peg_psf_deg=float(np.max(qa[after])) / PSF_DEG if after.any() else NAN)
 
 
 def build_ascent(setup: AscentSetup | None = None, choices: FlightSoftwareChoices | None = None) -> Ascent:

@@ -197,6 +197,9 @@ def main(args) -> int:
               f"{ins['inclination_error_deg']:+.5f} deg; orbit {ins['perigee_alt_km']:.1f} x {ins['apogee_alt_km']:.1f} km")
     print(f"  max Q {s['max_q_Pa'] / 1e3:.1f} kPa at {s['t_max_q_s']:.1f} s; max Q-alpha {s['max_qalpha_psf_deg']:.0f} "
           f"psf-deg (limit {s['qalpha_limit_psf_deg']:.0f}); max gimbal {s['max_gimbal_deg']:.2f} deg")
+    if s.get("max_roll_error_deg") is not None and s.get("max_sideslip_after_peg_deg") is not None:
+        print(f"  max roll error {s['max_roll_error_deg']:.2f} deg; after PEG engagement: sideslip "
+              f"{s['max_sideslip_after_peg_deg']:.1f} deg, Q-alpha {s['max_qalpha_after_peg_psf_deg']:.0f} psf-deg")
     print(f"  wall time {s['wall_time_s']:.2f} s (flight {s['flight_wall_time_s']:.2f} s); wrote {out}/summary.json, "
           f"trajectory.csv and PNG plots")
     return 0 if s["reached_orbit"] else 1

@@ -24,6 +24,7 @@ import pytest
 
 from flightsim.constants import DEG
 from gnc.control.attitude import allocate_s, roll_scale_s
+from runs.closedloop import roll_error_deg
 
 U_RATE = 3.0 * DEG
 THETA_MAX = 33.0 * DEG
@@ -108,31 +109,6 @@ def test_roll_is_given_up_first_at_a_gimbal_limit():
 
 
 # ---------------------------------------------------------------------------------------------- closed loop
-def _dcm_bn(psi, th, ph):
-    cps, sps, cth, sth, cph, sph = (np.cos(psi), np.sin(psi), np.cos(th), np.sin(th), np.cos(ph), np.sin(ph))
-    C = np.empty(psi.shape + (3, 3))
-    C[..., 0, :] = np.stack([cth * cps, cth * sps, -sth], -1)
-    C[..., 1, :] = np.stack([sph * sth * cps - cph * sps, sph * sth * sps + cph * cps, sph * cth], -1)
-    C[..., 2, :] = np.stack([cph * sth * cps + sph * sps, cph * sth * sps - sph * cps, cph * cth], -1)
-    return C
-
-
-def roll_error_deg(res, azimuth_rad):
-    """Roll error about the trimmed thrust axis [deg] per record: the rotation about that axis taking the body y
-    axis onto the commanded one (phases 1-3: horizontal, perpendicular to the launch azimuth; phase 4: horizontal,
-    perpendicular to the thrust axis), from the attitude matrix (no Euler-angle singularity near the vertical)."""
-    C = _dcm_bn(res["psi_rad"][0], res["theta_rad"][0], res["phi_rad"][0])
-    eps = np.nan_to_num(res["eps_thrust_rad"][0])
-    xT = np.cos(eps)[:, None] * C[:, 0] + np.sin(eps)[:, None] * C[:, 2]
-    yc = np.tile([-math.sin(azimuth_rad), math.cos(azimuth_rad), 0.0], (xT.shape[0], 1))
-    y4 = np.cross([0.0, 0.0, 1.0], xT)
-    p4 = res["phase"][0] >= 4
-    yc[p4] = (y4 / np.linalg.norm(y4, axis=1)[:, None])[p4]
-    yb = C[:, 1] - np.sum(C[:, 1] * xT, 1)[:, None] * xT
-    yc = yc - np.sum(yc * xT, 1)[:, None] * xT
-    return np.degrees(np.arctan2(np.sum(np.cross(yb, yc) * xT, 1), np.sum(yb * yc, 1)))
-
-
 @pytest.fixture(scope="module")
 def flights():
     from flightsim.deltas import VehicleDeltas
@@ -167,6 +143,7 @@ def test_roll_held_in_every_phase(flights, case):
     res, s = out[case]
     assert s["reached_orbit"]
     e = roll_error_deg(res, b.site.azimuth_rad)
+    assert s["max_roll_error_deg"] == pytest.approx(np.nanmax(np.abs(e)))
     ph = res["phase"][0]
     for k in (1, 2, 3, 4):
         m = (ph == k) & np.isfinite(e)
@@ -200,3 +177,5 @@ def test_incidence_after_peg_engagement_is_no_load(flights):
     assert np.nanmax(qa[after]) <= 0.05 * s["qalpha_limit_psf_deg"] * PSF_DEG
     beta = np.abs(res["beta_rad"][0])
     assert np.nanmax(beta[after & (q >= 200.0)]) <= 3.0 * DEG
+    assert s["max_qalpha_after_peg_psf_deg"] == pytest.approx(np.nanmax(qa[after]) / PSF_DEG)
+    assert s["max_sideslip_after_peg_deg"] == pytest.approx(np.nanmax(beta[after]) / DEG)
