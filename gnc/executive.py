@@ -270,13 +270,16 @@ class CompiledLoop:
     @classmethod
     def for_flight_software(cls, atm, full, sensors, monitor=None) -> "CompiledLoop | None":
         """The compiled loop for this flight software and sensors, or None where it runs in Python."""
-        from .ascent_fsw import PegPhase4
-        if atm.backend != "numba" or atm.blocks or atm._py:
+        from .ascent_fsw import FullAscentFlightSoftware, PegPhase4
+        from .fsw_ascent import AscentFlightSoftware
+        # a subclass that overrides a step would not be run by the loop: the Python executive flies it
+        if type(atm).step is not AscentFlightSoftware.step or atm.backend != "numba" or atm.blocks or atm._py:
             return None
         if full is None:
             if atm.exo_guidance is not None:
                 return None
-        elif not isinstance(atm.exo_guidance, PegPhase4) or full.peg4 is not atm.exo_guidance:
+        elif (type(full).step is not FullAscentFlightSoftware.step or type(atm.exo_guidance).step is not PegPhase4.step
+              or not isinstance(atm.exo_guidance, PegPhase4) or full.peg4 is not atm.exo_guidance):
             return None
         if type(sensors) not in (IdealSensors, PlatformIMU):
             return None

@@ -168,6 +168,8 @@ class _PhaseOnlyTelemetry:
     def compiled_executive(self, sensors):
         """The flights' frames in the compiled loop (``gnc.executive``) with this monitor, where it has one."""
         from gnc.executive import CompiledLoop
+        if type(self).step is not _PhaseOnlyTelemetry.step:
+            return None
         f = self.fsw
         return CompiledLoop.for_flight_software(f.atm, f, sensors, monitor=self)
 

@@ -109,6 +109,24 @@ def test_python_block_flies_in_the_python_executive(nominal):
         _fly(nominal, "compiled", blocks={"steering": my_steering}, t_final=1.0)
 
 
+def test_subclass_with_its_own_step_flies_in_the_python_executive(nominal):
+    from gnc.ascent_fsw import FullAscentFlightSoftware
+    from runs.ascent import flight_software
+    b, setup, prof = nominal
+    calls = []
+
+    class Logged(FullAscentFlightSoftware):
+        def step(self, t, meas):
+            calls.append(t)
+            return super().step(t, meas)
+
+    fsw = Logged(flight_software(b, setup, prof).atm)
+    assert fsw.compiled_executive(IdealSensors()) is None
+    Simulation(b.vehicle, b.earth, wind=b.w_flight, dt=setup.dt, fsw_dt=b.mission.gnc_dt_s,
+               flight_software=fsw).run(b.ic, 1.0)
+    assert len(calls) == 11                   # every frame through the subclass's step
+
+
 def test_executive_setting_is_checked(nominal):
     b, setup, _ = nominal
     with pytest.raises(InputError, match="simulation.executive"):
