@@ -333,7 +333,7 @@ def replan_comparison(cmp_: dict, out) -> Path:
     failures by class, without and with in-flight re-planning, and the propellant margin (fuel pad) and on-orbit
     mass quantiles of both (the same runs and draws)."""
     names = ("without_replan", "with_replan")
-    fig, ax = plt.subplots(1, 3, figsize=(13, 4.2))
+    fig, ax = plt.subplots(1, 4, figsize=(15, 4.2))
     for i, nm in enumerate(names):
         su = cmp_[nm]["success"] or {}
         p = su.get("probability", float("nan"))
@@ -341,7 +341,7 @@ def replan_comparison(cmp_: dict, out) -> Path:
         ax[0].bar(i, 100 * p, color=f"C{i}")
         ax[0].errorbar(i, 100 * p, yerr=[[100 * (p - lo)], [100 * (hi - p)]], color="k", capsize=4)
         ax[0].text(i, 100 * p, f"{su.get('count', 0)}/{su.get('runs', 0)}", ha="center", va="bottom", fontsize=8)
-    ax[0].set(xticks=[0, 1], xticklabels=["without re-plan", "with re-plan"], ylabel="success [%] (95 % interval)",
+    ax[0].set(xticks=[0, 1], xticklabels=["without", "with re-plan"], ylabel="success [%] (95 % interval)",
               ylim=(0, 105))
     classes = sorted({k for nm in names for k, v in (cmp_[nm]["failure_classes"] or {}).items() if v})
     w = 0.38
@@ -351,17 +351,19 @@ def replan_comparison(cmp_: dict, out) -> Path:
                    color=f"C{i}", label=nm.replace("_", " "))
     ax[1].set(yticks=np.arange(len(classes)), yticklabels=classes, xlabel="failed runs (first cause)")
     ax[1].legend(fontsize=7)
-    for i, nm in enumerate(names):
-        for k, (key, mk) in enumerate((("propellant_margin_kg", "o"), ("on_orbit_mass_kg", "s"))):
-            s = cmp_[nm][key]
-            if s.get("n"):
-                ax[2].errorbar(k + (i - 0.5) * 0.2, s["p50"] / 1e3, yerr=[[(s["p50"] - s["p1"]) / 1e3],
-                                                                         [(s["p99"] - s["p50"]) / 1e3]],
-                               fmt=mk, color=f"C{i}", capsize=3, label=nm.replace("_", " ") if k == 0 else None)
-    ax[2].set(xticks=[0, 1], xticklabels=["propellant margin\n(fuel pad)", "on-orbit mass\n(successes)"],
-              ylabel="median, p1-p99 [t]")
-    ax[2].set_yscale("symlog", linthresh=10)
-    ax[2].legend(fontsize=7)
+    for k, (key, lab) in enumerate((("propellant_margin_kg", "propellant margin, all runs (fuel pad) [t]"),
+                                    ("on_orbit_mass_kg", "on-orbit mass of the successes [t]"))):
+        a = ax[2 + k]
+        for i, nm in enumerate(names):
+            st = cmp_[nm][key]
+            if st.get("n"):
+                a.errorbar(i, st["p50"] / 1e3, yerr=[[(st["p50"] - st["p1"]) / 1e3], [(st["p99"] - st["p50"]) / 1e3]],
+                           fmt="o", color=f"C{i}", capsize=4)
+                a.plot(i, st["mean"] / 1e3, "x", color="k")
+        a.set(xticks=[0, 1], xticklabels=["without", "with re-plan"], xlim=(-0.6, 1.6),
+              ylabel=lab)
+        a.set_title("median (o), mean (x), p1-p99", fontsize=8)
+    ax[2].axhline(0.0, color="k", lw=0.6, ls=":")
     pr = cmp_.get("paired", {})
     fig.suptitle(f"Monte Carlo without / with in-flight re-planning, same {pr.get('runs', '?')} runs: "
                  f"{pr.get('saved_by_replan', 0)} saved, {pr.get('lost_by_replan', 0)} lost by re-planning",
