@@ -327,9 +327,9 @@ def _pack_winds(winds, n):
 # ----------------------------------------------------------------------------- executive
 # The loop state of a compiled executive (int64 array ``ctl``; ``gnc.executive``): step counter, frame counter,
 # records written, running trajectories, stage of the frame (0: next frame, 1: resume after the flight software's
-# Python set-up), why it returned (F_* bits), frames before a progress callback (-1: none), last step, record
-# capacity, steps per frame, frames per record, state columns of the IMU increments and deflections, engine
-# groups, parallel advance, parallel outputs, actuators (gimbals).
+# Python set-up, 2: the first frame, at t0), why it returned (F_* bits), frames before a progress callback (-1:
+# none), last step, record capacity, steps per frame, frames per record, state columns of the IMU increments and
+# deflections, engine groups, parallel advance, parallel outputs, actuators (gimbals).
 (C_K, C_FRAME, C_REC, C_ALIVE, C_STAGE, C_FLAGS, C_LEFT, C_KFINAL, C_NREC, C_DIV, C_RDIV, C_IS, C_ID, C_NG, C_PAR,
  C_OPAR, C_NA, C_N) = range(18)
 # why it returned: kernel events to collect, flight-software events, non-finite commands, flight-software stops,
@@ -593,32 +593,35 @@ class Simulation:
         k = 0
         rec_i = 0
         frame = 0
-        # outputs at t = 0, first commands
-        outputs(0, self.dt, x, disc, ucmd, pm, y, *out_tail)
         self._t0 = t0
-        cmd = self._fsw_step(fsw, sens, t0, x, y, disc, iS, iD, nA, nG, n, events)
-        if cmd is not None:
-            self._apply(cmd, ucmd, cut_t, disc, n, nG, 0, events)
-        rec_t[0] = t0
-        rec_x[:, 0] = x
-        rec_y[:, 0] = y
-        self._record_tele(fsw, tele, 0, n, n_rec)
-        rec_i = 1
-        alive = disc[:, 0] == K.RUNNING
-        n_alive = int(np.count_nonzero(alive))
-        idx = np.nonzero(alive)[0].astype(np.int64)
-        # per-frame cost matters (about 5,000 frames in an ascent to orbit): the index of the running
-        # trajectories is rebuilt only when one stops, and the all-running case records without masks
         dt, divider, record_div, running = self.dt, self.divider, self.record_div, K.RUNNING
         run_status = disc[:, 0]       # view: the kernel writes the status codes in place
-        eng = self._compiled_engine(fsw, sens, n, tele)
-        if eng is not None:
+        alive = disc[:, 0] == K.RUNNING
+        n_alive = int(np.count_nonzero(alive))
+        eng = self._compiled_engine(fsw, sens, n)
+        if eng is not None:           # every frame, the first included, in the compiled loop
             kst = dict(k=k, frame=frame, rec_i=rec_i, n_alive=n_alive, k_final=k_final, n_rec=n_rec, iS=iS, iD=iD,
                        nG=nG, nA=nA, use_par=use_par, out_par=n >= 64)
             k, rec_i, rec_t, rec_x, rec_y, tele = self._run_compiled(
                 eng, kst, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, args_tail, out_tail, rec_t, rec_x,
-                rec_y, tele, events, t_end, progress)
+                rec_y, events, t_end, progress)
             n_alive = 0
+        else:
+            # outputs at t = 0, first commands
+            outputs(0, self.dt, x, disc, ucmd, pm, y, *out_tail)
+            cmd = self._fsw_step(fsw, sens, t0, x, y, disc, iS, iD, nA, nG, n, events)
+            if cmd is not None:
+                self._apply(cmd, ucmd, cut_t, disc, n, nG, 0, events)
+            rec_t[0] = t0
+            rec_x[:, 0] = x
+            rec_y[:, 0] = y
+            self._record_tele(fsw, tele, 0, n, n_rec)
+            rec_i = 1
+            alive = disc[:, 0] == K.RUNNING
+            n_alive = int(np.count_nonzero(alive))
+        idx = np.nonzero(alive)[0].astype(np.int64)
+        # per-frame cost matters (about 5,000 frames in an ascent to orbit): the index of the running
+        # trajectories is rebuilt only when one stops, and the all-running case records without masks
         while k < k_final and n_alive:
             nsteps = min(divider, k_final - k)
             advance(idx, nsteps, k, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, *args_tail)
@@ -675,7 +678,7 @@ class Simulation:
                          _time.perf_counter() - wall0, x.copy())
 
     # -- the compiled executive ------------------------------------------------------------------
-    def _compiled_engine(self, fsw, sens, n, tele):
+    def _compiled_engine(self, fsw, sens, n):
         """The flight software's compiled loop (``compiled_executive(sensors)``) if it has one for these sensors
         and telemetry and the executive is not 'python'; else None."""
         if self.executive == "python" or fsw is None:
@@ -684,7 +687,8 @@ class Simulation:
         # its own work in step) has no compiled form
         make = getattr(type(fsw), "compiled_executive", None)
         eng = make(fsw, sens) if make is not None else None
-        src = eng.tele_sources(list(tele)) if eng is not None else None
+        keys = list(fsw.telemetry()) if hasattr(fsw, "telemetry") else []
+        src = eng.tele_sources(keys) if eng is not None else None
         if src is None:
             if self.executive == "compiled":
                 raise InputError("simulation.executive", "compiled",
@@ -692,22 +696,24 @@ class Simulation:
                                  f"{type(sens).__name__} have none)")
             return None
         eng.start(n, self._veh["nG"], src, self._veh["nA"], self._src_act, self._src_grp)
+        eng.tele_names = keys
         return eng
 
     def _run_compiled(self, eng, kst, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, args_tail, out_tail,
-                      rec_t, rec_x, rec_y, tele, events, t_end, progress):
+                      rec_t, rec_x, rec_y, events, t_end, progress):
         """The frames after the first in the compiled loop ``eng`` (same order and results as the Python loop of
         ``run``); Python only for events, stops, the flight software's set-ups, record growth and progress."""
         n = x.shape[0]
-        keys = list(tele)
+        keys = eng.tele_names
         n_rec = kst["n_rec"]
-        tele3 = np.stack([tele[kk] for kk in keys]) if keys else np.zeros((0, n_rec, n))
+        tele3 = np.full((len(keys), n_rec, n), np.nan)
         ctl = np.zeros(C_N, np.int64)
         for c, v in ((C_K, kst["k"]), (C_FRAME, kst["frame"]), (C_REC, kst["rec_i"]), (C_ALIVE, kst["n_alive"]),
                      (C_KFINAL, kst["k_final"]), (C_NREC, n_rec), (C_DIV, self.divider), (C_RDIV, self.record_div),
                      (C_IS, kst["iS"]), (C_ID, kst["iD"]), (C_NG, kst["nG"]), (C_NA, kst["nA"]), (C_PAR, kst["use_par"]),
                      (C_OPAR, kst["out_par"])):
             ctl[c] = v
+        ctl[C_STAGE] = 2                               # the first frame, at t0, is compiled too
         fl = np.array([self._t0, self.dt, self.fsw_dt])
         alive = np.array(alive, np.bool_)
         bad = np.zeros(n, np.bool_)
@@ -720,6 +726,8 @@ class Simulation:
             flags = int(ctl[C_FLAGS])
             k = int(ctl[C_K])
             t = self._t0 + k * self.dt
+            # the first frame books no end time (as in the Python executive)
+            t_end_now = t_end if ctl[C_FRAME] else np.full(n, np.nan)
             if flags & F_ENGAGE and ctl[C_STAGE] == 1:
                 eng.engage(t)                # the rest of the frame follows in the next call
                 continue
@@ -731,7 +739,7 @@ class Simulation:
                 for i in np.nonzero(bad)[0]:
                     events.append({"t": t, "run": int(i), "name": "stop",
                                    "detail": "non-finite gimbal command from flight software"})
-                    t_end[i] = t
+                    t_end_now[i] = t
                 bad[:] = False
             if flags & (F_FSWEV | F_ENGAGE):
                 for i, name, detail in eng.frame_events(flags):
@@ -740,7 +748,7 @@ class Simulation:
                 eng.on_stop(stop_new != 0)
                 for i in np.nonzero(stop_new == 2)[0]:
                     events.append({"t": t, "run": int(i), "name": "stop", "detail": K.STATUS_NAMES[K.ST_FSW]})
-                    t_end[i] = t
+                    t_end_now[i] = t
                 stop_new[:] = 0
             if flags & F_GROW:
                 rec_t = np.concatenate([rec_t, np.empty(n_rec)])

@@ -95,12 +95,13 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
     idx = np.nonzero(alive)[0]
     ncol = tel_src.shape[0]
     while True:
+        if stage == 0 or stage == 2:         # 2: the first frame, at t0 (no advance before it)
+            if noisy and est[E_NOISE_J] >= est[E_NOISE_B]:
+                flags |= SIM.F_NOISE
+                break
         if stage == 0:
             if k >= k_final or n_alive == 0:
                 flags |= SIM.F_DONE
-                break
-            if noisy and est[E_NOISE_J] >= est[E_NOISE_B]:
-                flags |= SIM.F_NOISE
                 break
             if left == 0:
                 flags |= SIM.F_YIELD
@@ -112,11 +113,12 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
                 K.advance_serial(idx, nsteps, k, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, *karg)
             k += nsteps
             frame += 1
-            t = t0 + k * dt
             for i in range(n):
                 if ev_n[i] != 0:
                     flags |= SIM.F_EVK
                     break
+        if stage == 0 or stage == 2:
+            t = t0 + k * dt
             if out_par:
                 K.outputs_parallel(k, dt, x, disc, ucmd, pm, y, *oarg)
             else:
