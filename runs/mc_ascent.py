@@ -368,10 +368,16 @@ class AscentMC:
         return cls(tuple(np.asarray(prof.t_s, float).tolist()), tuple(np.asarray(prof.pitch_rad, float).tolist()),
                    vehicle=vehicle, mission=mission, **kw)
 
+    def _ctx_key(self) -> tuple:
+        """Everything the cached context is built from: the whole stored profile (times and pitch values; two
+        designs on the same time grid differ only in the pitch), the flight settings and the relief law."""
+        return (self.vehicle, self.mission, self.dt, self.record_dt, self.qalpha_limit_psf_deg,
+                tuple(self.profile_t_s), tuple(self.profile_pitch_rad), self.replan, tuple(self.replan_times_s),
+                self.pad_fraction, self.relief)
+
     def _ctx(self):
         """Per-process cache of the built vehicle, mission and flight software (not pickled)."""
-        key = (self.vehicle, self.mission, self.dt, self.record_dt, self.qalpha_limit_psf_deg, self.profile_t_s[1:4],
-               len(self.profile_t_s), self.replan, tuple(self.replan_times_s), self.pad_fraction, self.relief)
+        key = self._ctx_key()
         c = _CACHE.get(key)
         if c is None:
             from gnc.guidance.atmospheric import AccelDirectionProfile
