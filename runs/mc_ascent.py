@@ -676,8 +676,10 @@ class AscentMC:
             else:
                 m["propellant_margin_kg"] = left
             if not in_band:
-                if left < 1.0 and not dep.size:
-                    t_dep = t_end        # ran dry after the last record on the grid (the stop frame)
+                if left < 1.0:
+                    # ran dry by the end (after the last record on the grid, or on the record of the stop frame
+                    # itself): the shortfall of the orbit is the depletion's, dated no later than the cutoff
+                    t_dep = min(t_dep if dep.size else t_end, t_cut if cut else t_end)
                 if math.isfinite(t_dep) and (not cut or t_dep <= t_cut + 1e-6 or left < 1.0):
                     causes.append((t_dep, "propellant depletion short of target",
                                    f"{'core' if len(orbiting) else 'stage'} propellant exhausted, "

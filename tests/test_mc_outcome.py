@@ -140,3 +140,16 @@ def test_criteria_come_from_the_data_files(flight):
     assert isinstance(c, OutcomeCriteria)
     assert c.qalpha_capability_Pa_rad == pytest.approx(1.4 * c.qalpha_design_Pa_rad, rel=1e-12)
     assert c.qalpha_design_Pa_rad == pytest.approx(flight.qalpha_limit_Pa_rad(), rel=1e-12)
+
+
+def test_a_run_dry_at_cutoff_outside_the_bands_is_a_depletion(flight):
+    """Run 79 of the default study (seed 2026) runs dry on the stop frame: 0 kg left, ~170 kg short of the target
+    orbit's energy, apogee ~16 km low. Its first dry record is the stop frame's (after the cutoff instant), so a
+    classification by the first record in time called it 'orbit outside tolerance'; physically the orbit is short
+    because the propellant ran out: 'propellant depletion short of target', dated no later than the cutoff."""
+    from flightsim.dispersions import load_spec
+    spec = load_spec("vehicles/dispersions/default.toml")
+    m = flight(spec.draw_batch([79], 2026), [79])[0]
+    assert m["propellant_left_kg"] < 1.0 and m["propellant_margin_kg"] < 0
+    assert m["reason"].startswith("propellant depletion short of target"), m["reason"]
+    assert m["failure_time_s"] <= m["meco_s"] + 1e-9
