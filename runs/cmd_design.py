@@ -105,6 +105,9 @@ def add_arguments(p):
     p.add_argument("--wind-profile", default=None, help="wind profile name (default: the mission's, van69)")
     p.add_argument("--qalpha-limit", type=float, default=None, help="Q-alpha limit [psf-deg] (default: mission)")
     p.add_argument("--shape", choices=("bucket", "new_alpha"), default="bucket", help="trajectory shape")
+    p.add_argument("--q-end-max", type=float, default=None,
+                   help="bound on the dynamic pressure at the end of phase 3 in the design wind [psf] (flyability in "
+                        "stronger winds; default: the mission's design_q_end_max, none for the A.L.S.)"),
     p.add_argument("--dt", type=float, default=1.0, help="predictive integration step [s], 0.1-1.0 (default 1)")
     p.add_argument("--earth-model", choices=("round", "flat"), default="round")
     p.add_argument("--no-sixdof", action="store_true", help="do not fly the design in the 6DOF")
@@ -130,11 +133,12 @@ def check_arguments(args) -> None:
     C.number(args, "wind_scale", 0.0, 10.0)
     C.number(args, "qalpha_limit", 0.0, 1e5, lo_open=True, unit="psf-deg")
     C.number(args, "dt", 0.1, 1.0, unit="s")
+    C.number(args, "q_end_max", 0.0, 1e5, lo_open=True, unit="psf")
     C.out_dir(args)
 
 
 def main(args) -> int:
-    from flightsim.constants import DEG, PSF_DEG, SLUG
+    from flightsim.constants import DEG, PSF, PSF_DEG, SLUG
     from gnc.planning.design import DesignProblem, design_trajectory
     from vehicles.loader import load_mission
     out = Path(args.out)
@@ -145,7 +149,8 @@ def main(args) -> int:
     model = build_model(args.vehicle, mis, ws, args.wind_profile, dt=args.dt, earth_model=args.earth_model,
                         like_for_like=True)
     problem = DesignProblem(model, args.shape, qa, t_kick_s=None if mis.kick_solve else mis.kick_duration_s,
-                            t_kick_guess_s=mis.kick_duration_s)
+                            t_kick_guess_s=mis.kick_duration_s,
+                            q_end_max_Pa=(mis.design_q_end_max_Pa if args.q_end_max is None else args.q_end_max * PSF))
     problem.objective(problem.lower[None, :])       # compile outside the timed design
     print(f"design: {args.shape} profile, Q-alpha limit {qa / PSF_DEG:.0f} psf-deg, wind {ws:g} x "
           f"{args.wind_profile or mis.design_wind}, dt {args.dt:g} s")
@@ -153,6 +158,11 @@ def main(args) -> int:
         f"  it {r.iteration:3d}  m_f {-r.f / SLUG:10.2f} slug  |g| {r.grad_norm:9.3g}  x(deg) "
         + " ".join(f"{math.degrees(v):.4f}" for v in r.x)))
     traj = res.trajectory
+    # burn-out mass: every element that reaches orbit with no propellant left (core dry + payload); the difference
+    # to the on-orbit mass is the core propellant left at cutoff, the flight performance reserve the design carries
+    veh = model.vehicle
+    kept = np.array([not e.jettison_on_depletion for e in veh.elements])
+    burnout = float(veh.mass_properties(np.zeros(len(veh.elements)), kept)[0])
     sixdof, note = (None, "skipped (--no-sixdof)") if args.no_sixdof else fly_sixdof(traj, ws, args.vehicle,
                                                                                       args.mission)
     summary = {
@@ -178,6 +188,10 @@ def main(args) -> int:
         "gradient_norm_final": (res.optimizer.log[-1].grad_norm if res.optimizer.log
                                 else res.optimizer.grad_norm_start),
         "flight_path_excess_rad2_s": float(problem.evaluate(res.x[None, :]).flight_path_excess[0]),
+        "q_end_Pa": float(problem.evaluate(res.x[None, :]).q_end_Pa[0]),
+        "q_end_max_Pa": problem.q_end_max_Pa,
+        "burnout_mass_kg": burnout,
+        "propellant_at_cutoff_kg": res.on_orbit_mass_kg - burnout,
         "predictive_model": {"like_for_like": True, "radius_m": model.radius_m,
                              "phase4_plane": model.phase4_plane, "peg_update_s": model.peg_dt_s},
         "wall_time_s": res.wall_time_s,

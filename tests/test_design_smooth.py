@@ -155,3 +155,33 @@ def test_like_for_like_prediction_matches_the_sixdof(lfl_problem):
     m6, note = fly_design(traj, wind_scale=0.6)
     assert m6 is not None and math.isfinite(m6), note
     assert abs(traj.on_orbit_mass_kg - m6) / m6 < 2e-3
+
+
+def test_q_end_bound(lfl_problem):
+    # the dynamic pressure at the end of phase 3 is the recorded Q at PEG engagement (same state, so the same Q to
+    # round-off), and the bound adds w (Q_end - bound)^2 above it and nothing below
+    import dataclasses
+    r = lfl_problem.evaluate(X_OPT[None], record=True)
+    tr = r.trajectory(0)
+    k4 = int(np.argmax(tr["phase"] == 4))
+    assert r.q_end_Pa[0] == pytest.approx(tr["qbar_Pa"][k4], rel=1e-12)
+    assert 8.5e3 < r.q_end_Pa[0] < 9.5e3                     # the unbounded optimum ends phase 3 at 9.0 kPa
+    bounded = dataclasses.replace(lfl_problem, q_end_max_Pa=6000.0)
+    F0, F1 = lfl_problem.objective(X_OPT[None])[0], bounded.objective(X_OPT[None])[0]
+    assert F1 - F0 == pytest.approx(1e-2 * (r.q_end_Pa[0] - 6000.0) ** 2, rel=1e-12)
+    loose = dataclasses.replace(lfl_problem, q_end_max_Pa=1e4)
+    assert loose.objective(X_OPT[None])[0] == F0
+
+
+def test_mission_default_shape_is_the_bounded_design(lfl_problem):
+    # vehicles/als/mission.toml [guidance]: the optimum of `flightsim design ... --q-end-max 125.3` (6.0 kPa). At
+    # that shape Q at the end of phase 3 sits on the bound (the penalty's optimum lies just above it: 6,021 Pa) and
+    # the predicted mass is the one the file states (165,517 kg; 4-decimal rounding of the angles moves it < 1 kg)
+    from runs.ascent import default_shape
+    from vehicles.loader import load_mission
+    sh = default_shape(load_mission("als"))
+    x = np.array([sh["theta_f_deg"], sh["alpha1_deg"], sh["alpha2_deg"]]) * DEG
+    r = lfl_problem.evaluate(x[None])
+    assert r.status[0] == 0 and r.flight_path_excess[0] == 0.0
+    assert r.q_end_Pa[0] == pytest.approx(6021.0, abs=30.0)
+    assert r.on_orbit_mass_kg[0] == pytest.approx(165_517.0, abs=5.0)

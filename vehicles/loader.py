@@ -557,6 +557,7 @@ class Mission:
     attitude_reference: str = "thrust"     # phases 1-2: 'thrust' resultant or 'body' axis commanded (THESIS: body)
     kick_solve: bool = False               # kick duration solved so that the pitch-over ends at alpha_1
     peg_after_separation_s: float | None = None
+    design_q_end_max_Pa: float | None = None
 
     def peg_start_time(self, t_separation_s: float) -> float:
         """PEG engagement time [s]: peg_start, or no earlier than peg_after_separation after booster separation
@@ -652,6 +653,7 @@ def load_mission(path_or_name="als") -> Mission:
         gnc_dt_s=G_["gnc_dt"],
         attitude_reference=G_["attitude_reference"], kick_solve=bool(G_["kick_solve"]),
         peg_after_separation_s=G_["peg_after_separation"],
+        design_q_end_max_Pa=G_["design_q_end_max"],
         design_wind=W.get("design_profile"), design_wind_scale=W.get("design_scale"),
         flight_wind=W.get("flight_profile"), flight_wind_scale=W.get("flight_scale"),
         file=str(path))

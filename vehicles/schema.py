@@ -182,6 +182,9 @@ GUIDANCE = Schema("guidance", {
                                "first guess)"),
     "peg_after_separation": Q("time", None, lo=0.0, hi=600.0,
                               doc="PEG engages no earlier than this after booster separation (absent: at peg_start)"),
+    "design_q_end_max": Q("pressure", None, lo=0.0, lo_open=True, hi=1e6,
+                          doc="trajectory design: bound on the dynamic pressure at the end of phase 3 in the design "
+                              "wind (flyability in stronger winds; absent: none)"),
 })
 
 WINDS = Schema("winds", {

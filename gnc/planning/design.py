@@ -59,7 +59,13 @@ class DesignProblem:
     ``gamma_max_rad`` (90 deg: the trajectory must not tilt back past the vertical; near there the predictive
     model and the 6DOF fall to opposite sides, a design the 6DOF cannot fly). 1e7: one degree of excess held for
     one second costs 3 t, far more than any mass gained; zero for every trajectory that respects the bound, so the
-    optimum of a feasible design is unchanged. 0 switches it off."""
+    optimum of a feasible design is unchanged. 0 switches it off.
+
+    q_end_max_Pa [Pa] (None: no bound): flyability in stronger winds, a bound on the dynamic pressure at the end
+    of phase 3 (PEG engagement) in the design wind, as the penalty ``q_end_weight (Q_end - bound)^2`` [kg/Pa^2]
+    above it (1e-2: 1 kPa over costs 10 t). The unconstrained 60 % optimum ends phase 3 at 9.0 kPa and flown
+    in the 100 % headwind the load relief flattens it into a dive (Q 268 kPa at 158 s); shapes ending at
+    6.3 kPa or less reach orbit there."""
     model: PredictiveModel
     shape: str = "bucket"
     qalpha_limit_Pa_rad: float = 2750.0 * DEG * 47.88025898033584
@@ -70,6 +76,8 @@ class DesignProblem:
     upper: np.ndarray | None = None
     state: PlanarState | None = None
     flight_path_weight: float = 1e7
+    q_end_max_Pa: float | None = None
+    q_end_weight: float = 1e-2
 
     def __post_init__(self):
         if self.shape not in SHAPES:
@@ -107,7 +115,10 @@ class DesignProblem:
     def objective(self, X) -> np.ndarray:
         """Batch objective F = -m_f [kg] (eq. 5.1) plus the flyability penalty (``flight_path_weight``)."""
         r = self.evaluate(X)
-        return -r.on_orbit_mass_kg + self.flight_path_weight * r.flight_path_excess
+        F = -r.on_orbit_mass_kg + self.flight_path_weight * r.flight_path_excess
+        if self.q_end_max_Pa is not None:
+            F = F + self.q_end_weight * np.maximum(r.q_end_Pa - self.q_end_max_Pa, 0.0) ** 2
+        return F
 
 
 @dataclass(frozen=True)
@@ -235,16 +246,30 @@ def design_trajectory(problem: DesignProblem, x0=None, *, n_starts: int = 2, ste
     fev = 0
     for s in starts:
         s = np.clip(s, problem.lower, problem.upper)
-        M = None
-        if precondition:
-            M, _H = hessian_preconditioner(problem.objective, s, problem.lower, problem.upper,
-                                           step * (problem.upper - problem.lower))
-            fev += 2 * s.size ** 2 + 1
-        r = minimize_cg(problem.objective, s, problem.lower, problem.upper, step=step, gtol=gtol, ftol=ftol,
-                        xtol=xtol, max_iter=max_iter, difference=difference, precondition=M, f_noise=f_noise,
-                        gtol_rel=gtol_rel, callback=callback)
-        iters += r.iterations
-        fev += r.function_evaluations
+        x_s = s
+        g_start = None
+        # a run that stalls (the preconditioner, a difference Hessian at its start, no longer fits where it got to,
+        # e.g. on a constraint's boundary) is restarted from where it stopped with the Hessian re-estimated there;
+        # the gradient test stays relative to the gradient at the original start
+        for restart in range(4 if precondition else 1):
+            M = None
+            if precondition:
+                M, _H = hessian_preconditioner(problem.objective, x_s, problem.lower, problem.upper,
+                                               step * (problem.upper - problem.lower))
+                fev += 2 * s.size ** 2 + 1
+            gt = gtol if g_start is None else max(gtol, gtol_rel * g_start)
+            r = minimize_cg(problem.objective, x_s, problem.lower, problem.upper, step=step, gtol=gt, ftol=ftol,
+                            xtol=xtol, max_iter=max_iter, difference=difference, precondition=M,
+                            f_noise=f_noise, gtol_rel=gtol_rel if g_start is None else 0.0, callback=callback)
+            iters += r.iterations
+            fev += r.function_evaluations
+            if g_start is None:
+                g_start = r.grad_norm_start
+            else:
+                r = replace(r, grad_norm_start=g_start)
+            x_s = r.x
+            if r.status != 4:
+                break
         if best is None or r.f < best[0].f:
             best = (r, s)
     res, x_start = best

@@ -547,7 +547,8 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
     """Run every parameter row. init (N, 9): [t, X, Z, VX, VZ, phase, limiting_started, flat, t_kick_start] in the
     kernel frame;
     out (N, 6): [on-orbit mass, status, t_final, velocity residual, kick duration flown (solved when the row's
-    P_TKICK <= 0: -P_TKICK is the first guess, 0 the default guess), flight-path excess [rad^2 s]]."""
+    P_TKICK <= 0: -P_TKICK is the first guess, 0 the default guess), flight-path excess [rad^2 s], dynamic pressure
+    at the end of phase 3 [Pa] (0 for a run started in phase 4)]."""
     N = params.shape[0]
     nE = mp_n.shape[0]
     nG = eg_el.shape[0]
@@ -628,6 +629,7 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
         fold = phase == 4          # a run started in phase 4 gets the phase-4 plane treatment at once
         pen = 0.0
         sv_pen = 0.0
+        q_end = 0.0
         g_rel0 = 0.0
         ev_active = False          # phase-3 event search in progress (``_kink_q``, maximum Q)
         ev_kind = 0
@@ -740,6 +742,10 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
             if phase == 2 and t >= t_kick0 + pr[P_TKICK] - 1e-9:
                 phase = 3
             if phase == 3 and t >= cf[C_TPEG] - 1e-9:
+                _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cf, t_kick0, limc, cfgi, steer,
+                     mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                     atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+                q_end = diag[3]           # dynamic pressure at the end of phase 3 (PEG engagement)
                 phase = 4
                 if flat:
                     # map the flat-Earth state onto the round frame, add the in-plane Earth rotation
@@ -1161,6 +1167,7 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
         out[i, 3] = vres
         out[i, 4] = pr[P_TKICK]
         out[i, 5] = pen
+        out[i, 6] = q_end
 
 
 @njit(**JIT)
@@ -1253,6 +1260,7 @@ class PredictiveResult:
     kick duration flown (solved for rows given t_kick_s <= 0, see ``profile_rows``); flight_path_excess (N,)
     [rad^2 s]: integral over phase 3 of the squared excess of the Earth-relative flight-path angle over the model's
     ``gamma_max_rad`` (0 for a trajectory that never tilts back past it; the design's flyability constraint);
+    q_end_Pa (N,): dynamic pressure at the end of phase 3 (PEG engagement) [Pa];
     with record=True: rec (N, K, NREC) channels REC_NAMES and n_rec (N,)."""
     on_orbit_mass_kg: np.ndarray
     status: np.ndarray
@@ -1262,6 +1270,7 @@ class PredictiveResult:
     n_rec: np.ndarray | None = None
     t_kick_s: np.ndarray | None = None
     flight_path_excess: np.ndarray | None = None
+    q_end_Pa: np.ndarray | None = None
 
     def trajectory(self, i: int = 0) -> dict:
         """Recorded time histories of run i as 1-D arrays keyed by REC_NAMES (SI, rad)."""
@@ -1527,7 +1536,7 @@ class PredictiveModel:
         if np.any(bad):
             raise InputError("t_kick_s", float(rows[np.argmax(bad), P_TKICK]),
                              "> 0 for a run that starts inside the kick (phase 2): the search needs the tower state")
-        out = np.zeros((n, 6))
+        out = np.zeros((n, 7))
         K = max_records if record else 1
         rec = np.zeros((n if record else 1, K, NREC))
         nrec = np.zeros(n if record else 1, np.int64)
@@ -1536,7 +1545,7 @@ class PredictiveModel:
         self.evaluations += n
         return PredictiveResult(out[:, 0].copy(), out[:, 1].astype(int), out[:, 2].copy(), out[:, 3].copy(),
                                 rec if record else None, nrec if record else None, out[:, 4].copy(),
-                                out[:, 5].copy())
+                                out[:, 5].copy(), out[:, 6].copy())
 
     def on_orbit_mass(self, rows, state=None) -> np.ndarray:
         """(N,) predicted on-orbit mass [kg] for N parameter rows (the optimiser's batch objective)."""
