@@ -1,6 +1,7 @@
 """Benchmark of the MAV optimiser: one cold solve of case 5.3 and the full 7 x 6 table.
 
-    python -m runs.bench_mav            (add --quick to time only case 5.3, --fixed-mesh to skip mesh refinement)
+    python -m runs.bench_mav            (add --quick to time only case 5.3, --fixed-mesh to skip mesh refinement,
+                                         --hs for Hermite-Simpson on the toml's meshes instead of LGR)
 
 Prints progress lines, then a last-line JSON object: build and solve wall times of 5.3 (cold start), the table's
 total wall time (builds + solves, one compiled solver per case, warm starts between subcases, mesh refinement to
@@ -36,14 +37,15 @@ def main(argv=None) -> int:
           flush=True)
     if "--quick" not in argv:
         t1, c1 = time.perf_counter(), time.process_time()
-        tol = None if "--fixed-mesh" in argv else ms.MESH_TOL
-        res = ms.solve_table(data, mesh_tol=tol, progress=lambda c, sc, s: print(
+        method = "hs" if "--hs" in argv else ms.TABLE_METHOD
+        tol = None if "--fixed-mesh" in argv else (ms.MESH_TOL_LGR if method == "lgr" else ms.MESH_TOL)
+        res = ms.solve_table(data, mesh_tol=tol, method=method, progress=lambda c, sc, s: print(
             f"  {c}.{sc}: {s.status} {s.raw.wall_s:.2f} s, mesh error {s.mesh_error}", flush=True))
         total, cpu = time.perf_counter() - t1, time.process_time() - c1
         walls = [s.raw.wall_s for s, _ in res.values()]
         chk = [ms.check(s) for s, _ in res.values()]
         da = [abs(k.get("da_m", float("inf"))) for k in chk]
-        out.update(table_wall_s=round(total, 2), table_cpu_s=round(cpu, 2), table_solves=len(res), mesh_tol=tol,
+        out.update(table_wall_s=round(total, 2), table_cpu_s=round(cpu, 2), table_solves=len(res), mesh_tol=tol, method=method,
                    table_failed=sum(not s.success for s, _ in res.values()),
                    table_solve_only_s=round(sum(walls), 2),
                    table_max_solve_s=round(max(walls), 3), table_mean_solve_s=round(sum(walls) / len(walls), 3),

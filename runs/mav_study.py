@@ -28,7 +28,13 @@ MAX_ITER = 400      # IPOPT iteration cap per solve: a solve that needs more is 
 # forward-simulation guess converge with the same options (same optima, measured on every case).
 IPOPT_OPTIONS = {"max_iter": MAX_ITER, "warm_start_init_point": "yes", "mu_init": 1e-4,
                  "warm_start_bound_push": 1e-6, "warm_start_mult_bound_push": 1e-6}
-MESH_TOL = 1e-5     # relative interval error estimate (core.interval_errors) the table's meshes are refined to
+MESH_TOL = 1e-5     # relative interval error estimate (core.interval_errors) the HS meshes are refined to
+# Legendre-Gauss-Radau: the toml's (Hermite-Simpson) interval counts divided by LGR_COARSEN, LGR_DEGREE points per
+# interval; refined to MESH_TOL_LGR, a tolerance tied to the 1 km semi-major-axis requirement (measured: see
+# the README MAV section and runs/bench_mav.py's worst re-integrated da).
+LGR_COARSEN, LGR_DEGREE = 4, 4
+MESH_TOL_LGR = 1e-4
+TABLE_METHOD = "lgr"
 
 
 def atmosphere_for(s: MavSetup) -> SmoothAtmosphere:
@@ -52,26 +58,34 @@ def glom_guess(s: MavSetup) -> float:
     return 450.0 if s.stages == 2 else 400.0
 
 
-def spec_of(s: MavSetup, mesh_factor: int = 1, shared: bool = False) -> AscentSpec:
+def spec_of(s: MavSetup, mesh_factor: int = 1, shared: bool = False, method: str = "hs") -> AscentSpec:
     """AscentSpec (five phases of the paper) of a resolved MAV setup. shared: thrust, mass flow and propellant
-    capacities as NLP constants (one compiled problem for every case of the same structure, see structure_key)."""
+    capacities as NLP constants (one compiled problem for every case of the same structure, see structure_key).
+    method 'lgr': the mesh's interval counts divided by LGR_COARSEN (at least 1), LGR_DEGREE points each."""
     e1 = Engine(s.burn1.name, s.burn1.thrust_N, s.burn1.isp_s)
     e2 = Engine(s.burn2.name, s.burn2.thrust_N, s.burn2.isp_s)
     m0 = glom_guess(s)
     d1 = min(0.6 * m0 / e1.mdot_kg_s, 500.0)
     d2 = 20.0 if s.stages == 1 else min(0.5 * 0.25 * m0 / e2.mdot_kg_s, 250.0)
-    n = mesh_factor
+    if method == "lgr":
+        def n(k):
+            return max(1, -(-k * mesh_factor // LGR_COARSEN))
+    else:
+        def n(k):
+            return k * mesh_factor
+    deg = LGR_DEGREE
     phases = [
-        AscentPhase("launch", "launch", (s.t_launch_s, s.t_launch_s), (e1,), n_intervals=s.n_launch * n),
-        AscentPhase("burn1", "guided", (10.0, 800.0), (e1,), n_intervals=s.n_burn1 * n,
+        AscentPhase("launch", "launch", (s.t_launch_s, s.t_launch_s), (e1,), n_intervals=n(s.n_launch), degree=deg),
+        AscentPhase("burn1", "guided", (10.0, 800.0), (e1,), n_intervals=n(s.n_burn1),
                     gamma_max_rad=s.gamma_max_rad, q_max_end_Pa=s.q_max_meco_Pa,
                     p_max_end_kg=s.s1_capacity_kg if s.stages == 2 else None, duration_guess=d1,
-                    grid=np.linspace(0.0, 1.0, s.n_burn1 * n + 1) ** 2),   # denser early: Gamma limit, fast turn
-        AscentPhase("coast1", "coast", (s.coast1_s, s.coast1_s), n_intervals=s.n_coast * n, drop_rcs=True),
-        AscentPhase("coast2", "coast", (0.0, 5000.0), n_intervals=s.n_coast * n, drop_stage=s.stages == 2,
-                    duration_guess=s.coast1_s),
+                    grid=np.linspace(0.0, 1.0, n(s.n_burn1) + 1) ** 2, degree=deg),  # denser early: Gamma limit
+        AscentPhase("coast1", "coast", (s.coast1_s, s.coast1_s), n_intervals=n(s.n_coast), drop_rcs=True,
+                    degree=deg),
+        AscentPhase("coast2", "coast", (0.0, 5000.0), n_intervals=n(s.n_coast), drop_stage=s.stages == 2,
+                    duration_guess=s.coast1_s, degree=deg),
         AscentPhase("burn2", "guided" if s.upper_guidance == "guided" else "unguided", (0.5, 800.0), (e2,),
-                    n_intervals=s.n_burn2 * n, duration_guess=d2,
+                    n_intervals=n(s.n_burn2), duration_guess=d2, degree=deg,
                     p_max_end_kg=s.final_capacity_kg if s.stages == 2 else None),
     ]
     return AscentSpec(planet=Planet(s.mu, s.radius_m, s.omega_rad_s), atmosphere=atmosphere_for(s),
@@ -96,10 +110,11 @@ class CaseSolver:
     def __init__(self, setup: MavSetup, mesh_factor: int = 1, baseline: MavSetup | None = None,
                  mesh_tol: float | None = None, method: str = "hs", shared: bool = False):
         t0 = time.perf_counter()
-        self.setup, self.mesh_factor, self.shared = setup, mesh_factor, shared
+        self.setup, self.mesh_factor, self.shared, self.method = setup, mesh_factor, shared, method
         self.baseline = baseline      # continuation start if a cold solve fails (e.g. subcase 3 of the case)
         self.mesh_tol = mesh_tol      # None: fixed mesh; else refine until the interval error estimate <= mesh_tol
-        self.problem = AscentProblem(spec_of(setup, mesh_factor, shared), ipopt_options=IPOPT_OPTIONS, method=method)
+        self.problem = AscentProblem(spec_of(setup, mesh_factor, shared, method), ipopt_options=IPOPT_OPTIONS,
+                                     method=method)
         self.build_s = time.perf_counter() - t0
         self.last: AscentSolution | None = None
 
@@ -130,7 +145,7 @@ class CaseSolver:
         return sol
 
     def _spec(self, s: MavSetup):
-        return spec_of(s, self.mesh_factor, self.shared) if self.shared else self.problem.spec
+        return spec_of(s, self.mesh_factor, self.shared, self.method) if self.shared else self.problem.spec
 
     def _solve(self, s: MavSetup | None = None, warm: AscentSolution | None = None) -> AscentSolution:
         s = s or self.setup
@@ -306,13 +321,17 @@ def plot_comparison(results: dict, out: Path) -> list[str]:
 
 
 # ---------------------------------------------------------------------------------------------- drivers
-def solve_table(data=None, cases=CASES, subcases=SUBCASES, progress=None, mesh_tol: float | None = MESH_TOL) -> dict:
+def solve_table(data=None, cases=CASES, subcases=SUBCASES, progress=None, mesh_tol: float | None | str = "auto",
+                method: str = TABLE_METHOD) -> dict:
     """Every case x subcase: {(case, subcase): (AscentSolution, build_s)}. Cases of the same structure
     (structure_key) share one compiled problem (engines, capacities and dry-mass models are NLP constants). The
     first case's subcase 3 is solved from the forward-simulation guess, the next cases' subcase 3 warm from the
     previous case's, the other subcases warm from their neighbour. mesh_tol: adaptive mesh refinement to that
-    interval error estimate (None: the fixed mesh); build_s includes the rebuilds of refined meshes."""
+    interval error estimate (None: the fixed mesh; 'auto': MESH_TOL_LGR for LGR, MESH_TOL for HS); method: the
+    transcription (LGR on the coarsened mesh of spec_of, or HS); build_s includes the rebuilds of refined meshes."""
     data = data or load_mav()
+    if mesh_tol == "auto":
+        mesh_tol = MESH_TOL_LGR if method == "lgr" else MESH_TOL
     res = {}
     order = [3] + [k for k in (2, 1) if k in subcases] + [k for k in (4, 5, 6) if k in subcases]
     order = [k for k in order if k in subcases]
@@ -321,7 +340,7 @@ def solve_table(data=None, cases=CASES, subcases=SUBCASES, progress=None, mesh_t
         groups.setdefault(structure_key(data.setup(c, order[0])), []).append(c)
     for members in groups.values():
         cs = CaseSolver(data.setup(members[0], order[0]), baseline=data.setup(members[0], 3), mesh_tol=mesh_tol,
-                        shared=True)
+                        shared=True, method=method)
         built, prev3 = False, None
         for c in members:
             cs.baseline = data.setup(c, 3)

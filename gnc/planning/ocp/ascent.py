@@ -214,6 +214,7 @@ class AscentPhase:
     p_max_end_kg: float | None = None
     duration_guess: float | None = None
     grid: Sequence[float] | None = None
+    degree: int | Sequence[int] = 4       # LGR points per interval (Legendre-Gauss-Radau transcription only)
 
     def __post_init__(self):
         if self.kind not in ("launch", "guided", "unguided", "coast"):
@@ -423,7 +424,7 @@ class AscentProblem:
             nu = 3 if ph.kind == "guided" else 0
             phases.append(Phase(
                 name=ph.name, nx=8, nu=nu, dynamics=self._f(ph, k), duration=(lo, hi), n_intervals=ph.n_intervals,
-                grid=ph.grid,
+                grid=ph.grid, degree=ph.degree,
                 x_lb=[-2 * R] * 3 + [-3 * V] * 3 + [0.01 * mref, 0.0], x_ub=[2 * R] * 3 + [3 * V] * 3 + [30 * mref, 30 * mref],
                 u_lb=[-1.1] * nu, u_ub=[1.1] * nu,
                 x_scale=[R] * 3 + [V] * 3 + [mref, mref], u_scale=[1.0] * nu,
