@@ -5,8 +5,12 @@
 
 For every (wind scale, Q-alpha limit):
 
-1. the CG design exactly as ``flightsim design`` runs it (``runs.cmd_design.build_model`` + ``DesignProblem`` +
-   ``design_trajectory``: predictive model, bucket profile, mission defaults): its predicted on-orbit mass;
+1. the CG design as ``flightsim design`` runs it (``runs.cmd_design.build_model`` + ``DesignProblem`` +
+   ``design_trajectory``: bucket profile, mission defaults) in the predictive model's pitch-plane set-up of the
+   design sweep (``like_for_like=False``: sphere of the mission radius, phase 4 in the pitch plane, the
+   Earth-rotation velocity across the plane kept), which is the model transcribed here; its predicted on-orbit
+   mass. For reference the JSON also has ``flightsim design``'s own figure (``like_for_like=True``: 3-D phase 4 to
+   the mission plane with J2, site-radius sphere), a different model that is not transcribed;
 2. the collocation optimum (``gnc.planning.ocp.vehicle_ascent.VehicleAscent``) of the same translational model,
    built from the same objects (the predictive model's VehicleModel, atmosphere, wind, Earth sphere, site, tower
    height, insertion target = the mission's 80 x 150 n.mi. orbit entered at perigee), with the steering free:
@@ -40,14 +44,17 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def design(wind_scale: float, qa_psf_deg: float, vehicle="als", mission="als"):
-    """The CG design of ``flightsim design`` (bucket): (model, DesignProblem, DesignResult)."""
+def design(wind_scale: float, qa_psf_deg: float, vehicle="als", mission="als", like_for_like=False):
+    """The CG design (bucket) as ``flightsim design`` runs it, in the pitch-plane model of the design sweep
+    (like_for_like False: the model the collocation problem transcribes) or in ``flightsim design``'s own
+    like-for-like model (3-D phase 4 with J2 on the site-radius sphere): (mission, model, DesignProblem,
+    DesignResult)."""
     from flightsim.constants import PSF_DEG
     from gnc.planning.design import DesignProblem, design_trajectory
     from runs.cmd_design import build_model
     from vehicles.loader import load_mission
     mis = load_mission(mission)
-    model = build_model(vehicle, mis, wind_scale, None, dt=1.0, earth_model="round")
+    model = build_model(vehicle, mis, wind_scale, None, dt=1.0, earth_model="round", like_for_like=like_for_like)
     problem = DesignProblem(model, "bucket", qa_psf_deg * PSF_DEG,
                             t_kick_s=None if mis.kick_solve else mis.kick_duration_s,
                             t_kick_guess_s=mis.kick_duration_s)
@@ -96,13 +103,13 @@ def guess_from(ih, va):
     return f, edges
 
 
-def solve_case(va, guess, edges, method, tol, fixed=None, fixed_until=None):
+def solve_case(va, guess, edges, method, tol, fixed=None, fixed_until=None, max_meshes=5):
     """Build and solve (adaptive mesh) one collocation problem; returns (Solution, Problem, summary dict)."""
     prob = va.problem(guess=guess, fixed_attitude=fixed, fixed_until_s=fixed_until)
     for ph, a, b in zip(prob.phases, edges[:-1], edges[1:]):
         ph.duration_guess = b - a
     t0, c0 = time.perf_counter(), time.process_time()
-    sol = va.solve(prob, method=method, tol=tol)
+    sol = va.solve(prob, method=method, tol=tol, max_iterations=max_meshes)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     rei = sol.reintegrate(rtol=1e-10, atol=1e-6)
     xf = sol.phases[-1].x[:, -1]
@@ -110,7 +117,7 @@ def solve_case(va, guess, edges, method, tol, fixed=None, fixed_until=None):
     out = dict(status=sol.status, success=bool(sol.success), final_mass_kg=float(xf[4]),
                final_time_s=float(sol.phases[-1].t[-1]), iterations=sol.iterations,
                meshes=sol.mesh_history, wall_s=round(wall, 2), cpu_s=round(cpu, 2),
-               max_mesh_error=float(sol.mesh_history[-1]["max_error"]),
+               max_mesh_error=float([h for h in sol.mesh_history if h["status"] == sol.status][-1]["max_error"]),
                orbit=orb, t_tower_s=float(sol.phases[0].t[-1]))
     if rei.get("ok"):
         xr = rei["x_final"]
@@ -155,6 +162,10 @@ def run_case(ws, qa, method, tol, out: Path, vehicle="als", mission="als", progr
                                max_qalpha_until_peg_psf_deg=float(qa_d[tt <= model.t_peg_s].max() / PSF_DEG),
                                max_qalpha_whole_flight_psf_deg=float(qa_d.max() / PSF_DEG)),
                 t_peg_s=model.t_peg_s)
+    # for reference: flightsim design's own (like-for-like, 3-D phase 4) model, which is not transcribed here
+    _, _, _, res3 = design(ws, qa, vehicle, mission, like_for_like=True)
+    case["flightsim_design_like_for_like_model"] = dict(on_orbit_mass_kg=res3.on_orbit_mass_kg,
+                                                        parameters_deg=res3.parameters_deg())
     sols = {}
     for key, whole, fixed in (("optimum_like_for_like", False, False),
                               ("optimum_qalpha_whole_flight", True, False),

@@ -1,7 +1,7 @@
 """Benchmark of the MAV optimiser: one cold solve of case 5.3 and the full 7 x 6 table.
 
-    python -m runs.bench_mav            (add --quick to time only case 5.3, --fixed-mesh to skip mesh refinement,
-                                         --hs for Hermite-Simpson on the toml's meshes instead of LGR)
+    python -m runs.bench_mav   (--quick: only case 5.3; --fixed-mesh: no mesh refinement;
+                                --lgr: Legendre-Gauss-Radau on the coarsened meshes instead of Hermite-Simpson)
 
 Prints progress lines, then a last-line JSON object: build and solve wall times of 5.3 (cold start), the table's
 total wall time (builds + solves, one compiled solver per case, warm starts between subcases, mesh refinement to
@@ -37,7 +37,7 @@ def main(argv=None) -> int:
           flush=True)
     if "--quick" not in argv:
         t1, c1 = time.perf_counter(), time.process_time()
-        method = "hs" if "--hs" in argv else ms.TABLE_METHOD
+        method = "lgr" if "--lgr" in argv else ms.TABLE_METHOD
         tol = None if "--fixed-mesh" in argv else (ms.MESH_TOL_LGR if method == "lgr" else ms.MESH_TOL)
         res = ms.solve_table(data, mesh_tol=tol, method=method, progress=lambda c, sc, s: print(
             f"  {c}.{sc}: {s.status} {s.raw.wall_s:.2f} s, mesh error {s.mesh_error}", flush=True))

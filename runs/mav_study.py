@@ -34,7 +34,7 @@ MESH_TOL = 1e-5     # relative interval error estimate (core.interval_errors) th
 # the README MAV section and runs/bench_mav.py's worst re-integrated da).
 LGR_COARSEN, LGR_DEGREE = 4, 4
 MESH_TOL_LGR = 1e-4
-TABLE_METHOD = "lgr"
+TABLE_METHOD = "hs"
 
 
 def atmosphere_for(s: MavSetup) -> SmoothAtmosphere:

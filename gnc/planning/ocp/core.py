@@ -996,7 +996,8 @@ def solve_adaptive(problem: Problem, method: str = "lgr", tol: float = 1e-6, max
                    max_degree: int = 10) -> Solution:
     """Solve with adaptive mesh refinement: solve, estimate the interval errors (:func:`interval_errors`), refine
     (:func:`refine_mesh`) and re-solve warm until the largest error is <= tol or max_iterations meshes have been
-    solved. The returned Solution is the last one; ``mesh_history`` lists per mesh: intervals per phase, nodes,
+    solved. The returned Solution is the last one (the last converged one if a refined mesh fails to converge);
+    ``mesh_history`` lists per mesh: intervals per phase, nodes,
     largest error, IPOPT status, iterations, build and solve seconds; ``refined_problem`` is the final Problem."""
     hist, prob, sol, warm = [], problem, None, None
     total_build = total_solve = total_guess = 0.0
@@ -1012,8 +1013,14 @@ def solve_adaptive(problem: Problem, method: str = "lgr", tol: float = 1e-6, max
         hist.append(dict(intervals=[p.n_intervals for p in prob.phases], nodes=int(sum(r.t.size for r in sol.phases)),
                          max_error=emax, status=sol.status, iterations=sol.iterations, build_s=tr.build_s,
                          solve_s=sol.wall_s))
+        if not sol.success and warm is not None:
+            # a refined mesh that does not converge: return the last converged solution (its own status), the
+            # failure stays in mesh_history
+            sol, prob = warm, prev_prob
+            break
         if not sol.success or emax <= tol or it == max_iterations - 1:
             break
+        prev_prob = prob
         prob, changed = refine_mesh(prob, errs, tol, method, min_degree, max_degree)
         if changed == 0:
             break

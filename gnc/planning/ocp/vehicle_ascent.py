@@ -115,7 +115,8 @@ class VehicleAscent:
         r0inv = 0.0 if math.isinf(tab.r0_m) else 1.0 / tab.r0_m
         xg = tab.h0_m + tab.dh_m * np.arange(tab.n)
         h_top = tab.x_top_m / (1.0 - tab.x_top_m * r0inv)
-        h = np.arange(0.0, h_top, 250.0)
+        h_bot = xg[0] / (1.0 - xg[0] * r0inv)
+        h = np.arange(math.ceil(h_bot / 250.0) * 250.0, h_top, 250.0)
         x = h / (1.0 + h * r0inv)
         lp = np.interp(x, xg, np.log(tab.p))
         lr = np.interp(x, xg, np.log(tab.rho))
@@ -126,6 +127,7 @@ class VehicleAscent:
         lr = np.concatenate([lr, lr[-1] - (he - he[0] + 2e3) / 1e3])
         a = np.concatenate([a, np.full(he.size, a[-1])])
         self.h_table_top_m = float(h_top)
+        self._h_range = (float(h[0]), float(h[-1]))     # B-splines are zero outside their grid: clamp to it
         self._lnp, self._lnrho, self._a = _spline1("lnp", h, lp), _spline1("lnrho", h, lr), _spline1("a", h, a)
         # wind along the launch azimuth (tailwind positive), zero above the profile, constant below it
         if wind is None:
@@ -139,6 +141,7 @@ class VehicleAscent:
             vw = np.concatenate([tail, [0.0, 0.0]])
             self._wind = ca.interpolant("wind", "bspline", [hw], vw, {"algorithm": "smooth_linear",
                                                                         "smooth_linear_frac": SMOOTH_FRAC})
+            self._wind_range = (float(hw[0]), float(hw[-1]))
         # engine groups
         gs = veh.engine_groups
         if not gs:
@@ -166,7 +169,7 @@ class VehicleAscent:
             grid = [mg, a_s]
             CD = np.asarray(cfg.CD, float)
             self._aero.append(dict(
-                S=cfg.S_ref_m2, mach_hi=float(mg[-1]),
+                S=cfg.S_ref_m2, mach_hi=float(mg[-1]), alpha_hi=float(al[-1]),
                 CA=ca.interpolant(f"CA_{cfg.name}", "bspline", grid, mirror(cfg.CA).ravel("F"), sl),
                 CN=ca.interpolant(f"CN_{cfg.name}", "bspline", grid, mirror(cfg.CN, True).ravel("F"), sl),
                 XC=ca.interpolant(f"XC_{cfg.name}", "bspline", grid, mirror(cfg.xcp_m).ravel("F"), sl),
@@ -224,7 +227,7 @@ class VehicleAscent:
                 m += np.interp(pe, els[e].prop_kg, els[e].props[:, 0])
                 sx += np.interp(pe, els[e].prop_kg, els[e].props[:, 1])
                 sz += np.interp(pe, els[e].prop_kg, els[e].props[:, 3])
-            self._cg[key] = (_spline1("cx", tt, sx / m), _spline1("cz", tt, sz / m))
+            self._cg[key] = (_spline1("cx", tt, sx / m), _spline1("cz", tt, sz / m), (float(tt[0]), float(tt[-1])))
 
     # ------------------------------------------------------------------ the model
     def _terms(self, x, u, t, info: PhaseInfo):
@@ -237,14 +240,17 @@ class VehicleAscent:
         ex, ez = uz, -ux
         k = -self.mu / r ** 3 + self.u_cross ** 2 / r ** 2
         VXr, VZr = VX - self.omn * Z, VZ + self.omn * X
-        wt = self._wind(h) if self._wind is not None else 0.0
+        # every table argument clamped to its grid (CasADi's B-splines return 0 outside it)
+        hc = ca.fmin(ca.fmax(h, self._h_range[0]), self._h_range[1])
+        wt = self._wind(ca.fmin(ca.fmax(h, self._wind_range[0]), self._wind_range[1])) \
+            if self._wind is not None else 0.0
         vaX, vaZ = VXr - wt * ex, VZr - wt * ez
         Va2 = vaX * vaX + vaZ * vaZ + 1e-6
         Va = ca.sqrt(Va2)
-        rho = ca.exp(self._lnrho(h))
-        p_a = ca.exp(self._lnp(h))
+        rho = ca.exp(self._lnrho(hc))
+        p_a = ca.exp(self._lnp(hc))
         qbar = 0.5 * rho * Va2
-        mach = Va / self._a(h)
+        mach = Va / self._a(hc)
         bxX, bxZ = ca.cos(th), ca.sin(th)
         bzX, bzZ = bxZ, -bxX
         ub = vaX * bxX + vaZ * bxZ
@@ -252,15 +258,16 @@ class VehicleAscent:
         alpha = ca.atan2(wb, ub + 1e-3)     # regular at rest on the pad (Va = 0); bias < 1e-5 rad above 10 m/s
         ae = self._aero[info.aero]
         mc = ca.fmin(mach, ae["mach_hi"])
-        arg = ca.vertcat(mc, alpha)
+        arg = ca.vertcat(mc, ca.fmin(ca.fmax(alpha, -ae["alpha_hi"]), ae["alpha_hi"]))
         CA, CN, xcp = ae["CA"](arg), ae["CN"](arg), ae["XC"](arg)
         qS = qbar * ae["S"]
         Fxa, Fza = -qS * CA, -qS * CN
         if ae["CD"] is not None:
             CD = ae["CD"](mc)
             Fxa, Fza = Fxa - qS * CD * ub / Va, Fza - qS * CD * wb / Va
-        cxf, czf = self._cg[info.attached]
-        cx, cz = cxf(t), czf(t)
+        cxf, czf, (t_lo, t_hi) = self._cg[info.attached]
+        tc = ca.fmin(ca.fmax(t, t_lo), t_hi)
+        cx, cz = cxf(tc), czf(tc)
         Ma = (-cz) * Fxa - (xcp - cx) * Fza
         Fxt = Fzt = Mt = 0.0
         mdot = 0.0
