@@ -173,11 +173,14 @@ def test_q_end_bound(lfl_problem):
     assert loose.objective(X_OPT[None])[0] == F0
 
 
-def test_bounded_design(lfl_problem):
-    # the optimum of `flightsim design ... --q-end-max 125.3` (6.0 kPa), 86.7705 / 8.8960 / 8.1885 deg (README): at
+def test_mission_default_shape_is_the_bounded_design(lfl_problem):
+    # vehicles/als/mission.toml [guidance]: the optimum of `flightsim design ... --q-end-max 125.3` (6.0 kPa). At
     # that shape Q at the end of phase 3 sits on the bound (the penalty's optimum lies just above it: 6,021 Pa) and
-    # the predicted mass is the README's 165,517 kg (4-decimal rounding of the angles moves it < 1 kg)
-    x = np.array([86.7705, 8.8960, 8.1885]) * DEG
+    # the predicted mass is the one the file states (165,517 kg; 4-decimal rounding of the angles moves it < 1 kg)
+    from runs.ascent import default_shape
+    from vehicles.loader import load_mission
+    sh = default_shape(load_mission("als"))
+    x = np.array([sh["theta_f_deg"], sh["alpha1_deg"], sh["alpha2_deg"]]) * DEG
     r = lfl_problem.evaluate(x[None])
     assert r.status[0] == 0 and r.flight_path_excess[0] == 0.0
     assert r.q_end_Pa[0] == pytest.approx(6021.0, abs=30.0)

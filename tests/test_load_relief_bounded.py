@@ -101,15 +101,19 @@ def test_config_refuses_a_half_bounded_relief():
 
 @pytest.fixture(scope="module")
 def headwind_flights():
-    """The default ascent in 1.5 x Van69 (the issue's load-relief dive), unbounded and bounded relief."""
+    """The ascent in 1.5 x Van69 (the issue's load-relief dive), unbounded and bounded relief, with the shape the
+    dive was found with: the former hand-picked default 86 / 9.5 / 12 deg (the designed default of issue 17.1,
+    86.77 / 8.90 / 8.19, reaches orbit there with the unbounded relief too)."""
     from runs.ascent import AscentSetup, build, design_profile, fly
-    setup = AscentSetup(flight_wind_scale=1.5, dt=0.05)
+    shape = dict(theta_f_deg=86.0, alpha1_deg=9.5, alpha2_deg=12.0)
+    setup = AscentSetup(flight_wind_scale=1.5, dt=0.05, **shape)
     b = build(setup)
     prof, _ = design_profile(b, setup)
     out = {}
     for name, e in (("unbounded", (math.inf, math.inf)), ("bounded", (5 * DEG, 15 * DEG))):
         over = {"relief_steer_error_rad": e, "relief_qalpha_ceiling": 3300 * PSF_DEG}
-        out[name] = fly(AscentSetup(flight_wind_scale=1.5, dt=0.05, accel_profile=prof, guidance_overrides=over))
+        out[name] = fly(AscentSetup(flight_wind_scale=1.5, dt=0.05, accel_profile=prof, guidance_overrides=over,
+                                    **shape))
     return out
 
 

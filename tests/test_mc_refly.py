@@ -16,8 +16,17 @@ from runs import cli
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     out = tmp_path_factory.mktemp("mc_refly")
+    # the default spec with a 60 x wider core Isp dispersion (3-sigma 30 %), so that a study of 6 runs has both
+    # outcomes: with the designed default trajectory (issue 17.1) the default spec's 6 runs all succeed
+    from runs.cmd_montecarlo import DEFAULT_SPEC
+    from pathlib import Path
+    txt = Path(DEFAULT_SPEC).read_text()
+    isp = 'isp_scale = { dist = "normal", mean = 1.0, three_sigma = 0.005, unit = "1" }'
+    assert isp in txt
+    spec = out / "wide_isp.toml"
+    spec.write_text(txt.replace(isp, isp.replace("0.005", "0.3"), 1))
     rc = cli.main(["montecarlo", "--runs", "6", "--batch-size", "3", "--workers", "0", "--seed", "11", "--quiet",
-                   "--out", str(out)])
+                   "--spec", str(spec), "--out", str(out)])
     assert rc == 0
     return out
 

@@ -120,8 +120,10 @@ def test_config_refuses_bad_input():
 # ------------------------------------------------------------------ closed loop
 @pytest.fixture(scope="module")
 def prep():
+    # the story below is the one of the former hand-picked default shape 86 / 9.5 / 12 deg (its stored profile lofts
+    # in the 60 % design wind); the mission file's default is now the designed 86.77 / 8.90 / 8.19 (issue 17.1)
     from runs.cmd_replan import prepare
-    return prepare(0.6, 1.0)
+    return prepare(0.6, 1.0, shape_deg=(86.0, 9.5, 12.0))
 
 
 def _cfg(**kw):
