@@ -8,3 +8,7 @@ SI units everywhere inside: m, kg, s, N, rad, Pa, K.
 """
 
 __version__ = "0.1.0"
+
+from flightsim import jitcache as _jitcache
+
+NUMBA_CACHE = _jitcache.configure()   # compiled code keyed on all sources (flightsim/jitcache.py)
