@@ -118,8 +118,17 @@ def plots(out: Path, res, summ, qa_lim_Pa_rad):
     ax[1].set_ylabel("Q-alpha [psf deg]")
     ax[1].set_xlim(0, min(t[-1], 200))
     ax[1].legend(fontsize=8)
+    gone = {}       # a jettisoned element's gimbals are drawn only while it is attached
+    for e in summ["events"]:
+        if e["name"] == "jettison" and "'" in e.get("detail", ""):
+            gone[e["detail"].split("'")[1]] = e["t"]
     for nm in [n for n in res.state_names if n.startswith("delta_")]:
-        ax[2 if nm.endswith("pitch_rad") else 3].plot(t, res[nm][r] / DEG, label=nm[6:-4])
+        act = nm[6:].rsplit("_", 2)[0]
+        d = res[nm][r] / DEG
+        te = gone.get(summ.get("actuator_elements", {}).get(act))
+        if te is not None:
+            d = np.where(t <= te, d, np.nan)
+        ax[2 if nm.endswith("pitch_rad") else 3].plot(t, d, label=act)
     ax[2].set_ylabel("nozzle pitch deflection [deg]")
     ax[3].set_ylabel("nozzle yaw deflection [deg]")
     for a in ax:
@@ -162,17 +171,23 @@ def main(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     setup = setup_from_args(args)
     t0 = time.perf_counter()
-    bar = tqdm(total=600, unit="s sim", desc="ascent", bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s simulated [{elapsed}<{remaining}]")
+    print("ascent: preparing the flight (the first run on a machine compiles the dynamics and flight software, "
+          "1-3 min; later runs load them from the disk cache)", flush=True)
+    bar = []        # made at the first simulated second, so its rate and time left exclude the preparation
     last = [0.0]
 
     def progress(t):
+        if not bar:
+            bar.append(tqdm(total=600, unit="s sim", desc="ascent",
+                            bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s simulated [{elapsed}<{remaining}]"))
         if t - last[0] >= 1.0:
-            bar.update(t - last[0])
+            bar[0].update(t - last[0])
             last[0] = t
     outc = fly(setup, progress=progress)
-    bar.total = last[0]
-    bar.refresh()
-    bar.close()
+    if bar:
+        bar[0].total = last[0]
+        bar[0].refresh()
+        bar[0].close()
     s = outc.summary
     s["wall_time_s"] = time.perf_counter() - t0
     res = outc.result

@@ -413,6 +413,9 @@ def fly(setup: AscentSetup | None = None, progress=None, seed=None) -> AscentOut
     b = asc.built
     summ = summarize(b, asc.setup, f.result, 0, time.perf_counter() - t0)
     summ["flight_wall_time_s"] = f.result.wall_time_s
+    v = b.vehicle       # which mass element carries each gimbal (the plots stop a jettisoned element's traces)
+    summ["actuator_elements"] = {nm: v.elements[v.engine_groups[g].element].name
+                                 for nm, g in zip(v.actuator_names, v.actuator_group)}
     target = {"perigee_radius_m": b.mission.perigee_radius_m, "speed_m_s": b.mission.insertion_speed_m_s,
               "inclination_deg": b.mission.inclination_rad / DEG}
     return AscentOutcome(f.result, summ, f.design_result, target)
