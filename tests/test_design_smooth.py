@@ -15,8 +15,10 @@ from gnc.planning.optimizer import hessian_preconditioner, minimize_cg
 
 # `flightsim design --wind-scale 0.6 --qalpha-limit 2750` with the calibrated mass budget (issue 20), PEG engaged by
 # the mission's rule (separation + 5 s), the flight software's thrust-offset trim in phases 1-2, at the mission's
-# designed launch azimuth (186.2 deg), the flight software's alpha cap around booster separation: 159,770 kg
-X_OPT = np.array([85.53706624716212, 8.396922439939283, 14.984196773269865]) * DEG
+# designed launch azimuth (186.2 deg), the flight software's alpha cap around booster separation, the mission's
+# flight performance reserve (payload 3,000 lb lighter, vehicles.loader.load_vehicle_for_mission): 159,716 kg
+# (without the reserve the optimum was 85.537 / 8.397 / 14.984 deg, 159,770 kg)
+X_OPT = np.array([85.10289760588941, 8.620075940437118, 14.990653488968187]) * DEG
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +45,7 @@ def test_objective_has_no_step_quantisation(thesis_problem, j):
     # by whole integration steps gives jumps of 0.1-1 kg in F (the Q-alpha switch before issue 17.1: max |d3F|
     # 0.029 kg in theta_f, 0.054 kg in alpha_1, and the unlocated clip ends up to 1.3 kg in F over 0.1 deg). With
     # every event located the rest is the O(dt^2) error of linear table nodes crossed inside 1-s steps: measured
-    # max 0.0071 / 0.014 kg (PEG at 120 s), 0.0175 / 0.0179 kg at this optimum (PEG at 143.2 s, the separation
+    # max 0.0071 / 0.014 kg (PEG at 120 s), 0.0182 / 0.0182 kg at this optimum (PEG at 143.2 s, the separation
     # window's 1 deg cap in the model); 0.02 kg is the bound.
     d3 = _third_differences(thesis_problem, j)
     assert np.max(np.abs(d3)) < 0.02
@@ -158,8 +160,8 @@ def test_site_radius_is_the_sixdof_sites():
     assert site_geocentric_radius(lat) == pytest.approx(6_371_270.31, abs=0.05)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 20: the 6DOF flying the design carries 1.36 % less than predicted "
-                   "(157,591 against 159,770 kg). Its attitude loop flies 0.16-0.40 deg more angle of attack than "
+@pytest.mark.xfail(strict=True, reason="issue 20: the 6DOF flying the design carries 1.12 % less than predicted "
+                   "(157,921 against 159,716 kg, with the flight performance reserve; 1.36 % without it). Its attitude loop flies 0.16-0.40 deg more angle of attack than "
                    "commanded at 20-40 s (the integrator's overshoot after the step at the end of the kick, and "
                    "the PI loop's ramp error (dM_a/dt) / (J K_N K_I) against the rising aerodynamic moment), and "
                    "the gravity turn grows the lofting. The model has no such error. Flown at the previous optimum "
@@ -206,8 +208,9 @@ def test_mission_default_shape_trades_mass_for_a_low_engagement_q(lfl_problem):
     # vehicles/als/mission.toml [guidance]: the designed shape that flies every acceptance case of
     # tests/test_ascent.py, thrust -2 % included. Against the unbounded optimum X_OPT (which breaks up with thrust
     # -2 %: the flatter path reaches PEG engagement at high Q) it gives up mass for a lofted path: in the design
-    # wind it reaches PEG engagement (separation + 5 s) at a third of the optimum's Q (measured 351 Pa against
-    # 1,070 Pa), for 1.5 % of the on-orbit mass (measured 157,390 kg against 159,770 kg)
+    # wind it reaches PEG engagement (separation + 5 s) at a third of the optimum's Q (measured 323 Pa against
+    # 1,069 Pa), for 1.7 % of the on-orbit mass (measured 156,968 kg against 159,716 kg with the flight performance
+    # reserve; 351 Pa and 157,390 against 159,770 kg without it)
     from runs.wiring.ascent import default_shape
     from vehicles.loader import load_mission
     sh = default_shape(load_mission("als"))

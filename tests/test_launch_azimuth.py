@@ -3,11 +3,12 @@ on-orbit mass, and flying another heading keeps the target orbit.
 
 Due south from Vandenberg (180 deg) the Earth's eastward 381 m/s carries the early inertial path east of the plane
 of the 87.7 deg target orbit; PEG then yaws 15 deg at engagement to turn the velocity into it (measured with the
-calibrated budget: 867 kg less on orbit, 156,633 against 157,500 kg, and a 12-13 deg sideslip step). The mission's
-186.20 deg is the maximum found by Brent's method to 0.05 deg. The mass is smooth in the heading (about 22 kg/deg^2:
-157,311 / 157,484 / 157,500 / 157,365 kg at 183.3 / 185.3 / 186.2 / 188.7 deg), so 2.5 deg either side must cost
-about 140 kg: a bound of 50 kg catches an optimum moved by more than ~1.3 deg, and it is far above the flight's own
-noise (cutoff interpolated inside the step: masses agree to < 1 kg between azimuths 0.03 deg apart).
+calibrated budget and the flight performance reserve: 880 kg less on orbit, 156,347 against 157,226 kg, and a
+12.3 deg sideslip step; 156,818 against 157,686 kg without the reserve). The mission's 186.20 deg is the maximum
+found by Brent's method to 0.05 deg. The mass is smooth in the heading (about 23 kg/deg^2: 157,080 / 157,226 /
+157,081 kg at 183.7 / 186.2 / 188.7 deg, with the reserve), so 2.5 deg either side costs about 145 kg:
+a bound of 50 kg catches an optimum moved by more than ~1.3 deg, and it is far above the flight's own noise
+(cutoff interpolated inside the step: masses agree to < 1 kg between azimuths 0.03 deg apart).
 """
 
 import math

@@ -59,20 +59,101 @@ def test_reserve_statistics_closed_form():
 
 
 def test_monte_carlo_flies_the_payload_lighter_by_the_offload():
-    """The nominal run (Van69 x 1.0, nothing else dispersed) with the mission's reserve against the same run without
-    it: the payload element is 1,361 kg lighter in the truth's mass deltas, the margin at cutoff gains 0.8-0.95 of
-    it (rocket equation, module docstring) and the on-orbit mass drops by the rest (the payload is on orbit)."""
+    """The nominal run (Van69 x 1.0, nothing else dispersed) with the mission's reserve against the same run (same
+    stored profile) without it: the vehicle the runs fly is the mission loader's (payload element 1,361 kg lighter,
+    known to the flight software; no mass delta of the truth), the margin at cutoff gains 0.8-0.95 of it (rocket
+    equation, module docstring) and the on-orbit mass drops by the rest (the payload is on orbit)."""
     import dataclasses
 
     from runs.wiring.mc_ascent import AscentMC
+    from vehicles import load_vehicle, load_vehicle_for_mission
     flight = AscentMC.design()
     off = flight.payload_offload()
     assert off == pytest.approx(3000.0 * LB)
-    _, deltas, _, _ = flight._vehicle(flight._ctx(), [{}])
-    assert deltas.dry_mass_kg["payload"][0] == pytest.approx(-off)
+    c = flight._ctx()
+    _, deltas, _, _ = flight._vehicle(c, [{}])
+    assert deltas.dry_mass_kg["payload"][0] == 0.0                      # not a dispersion: in the vehicle
+    ref = load_vehicle_for_mission("als", "als")
+    for e_mc, e_ref, e_file in zip(c["b"].vehicle.elements, ref.elements, load_vehicle("als").elements):
+        np.testing.assert_array_equal(e_mc.props, e_ref.props)          # one source: the mission loader
+        if e_mc.name == "payload":
+            assert e_file.props[0, 0] - e_mc.props[0, 0] == pytest.approx(off, rel=1e-12)
+    assert c["fsw"].peg4.m_burnout == pytest.approx(float(c["b"].vehicle.mass_properties(
+        np.zeros(3), np.array([True, True, False]))[0]), rel=1e-12)   # PEG's burnout mass is the flown one
     nominal = {"wind.profile.model": "design_scaled", "wind.profile.design": "van69", "wind.profile.scale": 1.0}
     a = flight([nominal], [0])[0]
-    b = dataclasses.replace(flight, payload_offload_kg=0.0)([nominal], [0])[0]
+    full = dataclasses.replace(flight, payload_offload_kg=0.0)
+    assert full.payload_offload() == 0.0
+    b = full([nominal], [0])[0]
     gain = (a["propellant_margin_kg"] - b["propellant_margin_kg"]) / off
-    assert 0.8 < gain < 0.95, gain
+    assert 0.8 < gain < 0.95, gain                      # measured 0.861 (a: 157,169 kg, b: 157,359 kg on orbit)
     assert a["on_orbit_mass_kg"] - b["on_orbit_mass_kg"] == pytest.approx(-(1.0 - gain) * off, abs=1.0)
+
+
+def test_loader_takes_the_offload_off_the_payload_body():
+    """load_vehicle_for_mission: the payload element's every mass-property column (mass, first and second moments
+    about the datum, MASS_COLUMNS) times k = 1 - offload / payload: the same solid cylinder, lighter; its centre
+    of mass unchanged; the other elements bit-identical; the offload recorded for the summaries."""
+    from vehicles import load_vehicle, load_vehicle_for_mission, load_mission
+    from vehicles.loader import performance_reserve_summary, with_payload_offload
+    full, mis = load_vehicle("als"), load_mission("als")
+    v = load_vehicle_for_mission("als", mis)
+    off = 3000.0 * LB
+    for a, b in zip(full.elements, v.elements):
+        if a.name == "payload":
+            k = 1.0 - off / a.props[0, 0]
+            np.testing.assert_allclose(b.props, k * a.props, rtol=1e-14, atol=1e-9)
+            np.testing.assert_allclose(b.props[0, 1:4] / b.props[0, 0], a.props[0, 1:4] / a.props[0, 0], rtol=1e-14)
+        else:
+            np.testing.assert_array_equal(a.props, b.props)
+    p = full.elements[0].prop_initial_kg
+    m_full = full.mass_properties(np.array([p, 0.0, 0.0]))[0]
+    assert m_full - v.mass_properties(np.array([p, 0.0, 0.0]))[0] == pytest.approx(off, rel=1e-12)
+    r = performance_reserve_summary(v)
+    assert r["payload_kg"] == pytest.approx(100000.0 * LB - off, rel=1e-12)
+    assert r["payload_offload_kg"] == pytest.approx(off) and r["success_probability"] == 0.9995
+    # the design records of the element are the lighter component too
+    des = {e.name: e for e in v.metadata["design"].elements}
+    assert des["payload"].dry_mass_kg == pytest.approx(r["payload_kg"], rel=1e-12)
+    # no offload: the vehicle file's payload, bit for bit
+    z = load_vehicle_for_mission("als", mis, payload_offload_kg=0.0)
+    for a, b in zip(full.elements, z.elements):
+        np.testing.assert_array_equal(a.props, b.props)
+    # an element with propellant keeps its propellant rows: the dry row is taken off each (core, 1 t lighter)
+    c = with_payload_offload(full, 1000.0, "core")
+    dry = full.elements[0].props[0]
+    d = c.elements[0].props - full.elements[0].props
+    np.testing.assert_allclose(d, np.broadcast_to(-1000.0 / dry[0] * dry, d.shape), rtol=1e-9, atol=1e-6)
+    assert c.elements[0].props[-1, 0] - c.elements[0].props[0, 0] == pytest.approx(full.elements[0].prop_initial_kg)
+    for bad, field in ((lambda: with_payload_offload(full, 1.0, "fairing"), "payload_element"),
+                       (lambda: with_payload_offload(full, -1.0), "payload_offload"),
+                       (lambda: with_payload_offload(full, 1e6), "payload_offload"),
+                       (lambda: with_payload_offload(v, 1.0), "payload_offload")):
+        with pytest.raises(InputError, match=field):
+            bad()
+
+
+def test_one_vehicle_for_the_ascent_the_design_and_the_replan():
+    """The nominal ascent (runs.wiring.ascent.build), flightsim design's model (build_model like-for-like) and the
+    re-plan's model (replan_parts: build's vehicle) fly the same vehicle, the mission's; the thesis' design-sweep
+    set-up (build_model like_for_like False) the vehicle file's (Table 6.1 carries no reserve)."""
+    from runs.commands.design import build_model
+    from runs.wiring.ascent import AscentSetup, build
+    from vehicles import load_vehicle, load_vehicle_for_mission
+    ref = load_vehicle_for_mission("als", "als")
+    b = build(AscentSetup())
+    lfl = build_model(wind_scale=0.6, like_for_like=True)
+    for veh in (b.vehicle, lfl.vehicle):
+        for e, r in zip(veh.elements, ref.elements):
+            np.testing.assert_array_equal(e.props, r.props)
+    thesis = build_model(wind_scale=0.6)
+    for e, r in zip(thesis.vehicle.elements, load_vehicle("als").elements):
+        np.testing.assert_array_equal(e.props, r.props)
+    assert build_model(b.vehicle, b.mission, 0.6).vehicle is b.vehicle        # a loaded vehicle flies as given
+    # the summary states the payload flown and the reserve (flightsim ascent's summary.json)
+    from runs.wiring.ascent import fly
+    s = fly(AscentSetup(record_dt=0.5)).summary
+    assert s["payload_kg"] == pytest.approx(97000.0 * LB, rel=1e-12)
+    assert s["performance_reserve"]["payload_offload_kg"] == pytest.approx(3000.0 * LB, rel=1e-12)
+    assert s["performance_reserve"]["payload_file_kg"] == pytest.approx(100000.0 * LB, rel=1e-12)
+    assert s["performance_reserve"]["success_probability"] == 0.9995

@@ -496,6 +496,74 @@ def load_vehicle(path_or_name) -> VehicleModel:
     return veh
 
 
+def with_payload_offload(vehicle: VehicleModel, offload_kg: float, element: str = "payload",
+                         success_probability: float | None = None) -> VehicleModel:
+    """The vehicle with the dry mass of ``element`` lighter by ``offload_kg`` [kg]: the same body made lighter, every
+    dry component's mass times k = 1 - offload / dry mass (its centre of mass unchanged; its inertia, linear in the
+    mass for the point, shell and solid-cylinder shapes of ``vehicles.massprops``, times k). The element's
+    propellant rows are kept: row(p) - (1 - k) row(0), the dry row being the table's row at zero propellant.
+    ``metadata['performance_reserve']`` records it (payload_element, payload_offload_kg, payload_kg flown,
+    payload_file_kg, success_probability). Refused (InputError naming the field): an element the vehicle does not
+    have, an offload < 0 or >= the element's dry mass, a vehicle already offloaded."""
+    import dataclasses
+    from flightsim.errors import check_range
+    if "performance_reserve" in vehicle.metadata:
+        raise InputError("performance_reserve.payload_offload", float(offload_kg),
+                         "a vehicle without an offload already applied (this one flies "
+                         f"{vehicle.metadata['performance_reserve']['payload_offload_kg']:.1f} kg less payload)")
+    names = [e.name for e in vehicle.elements]
+    if element not in names:
+        raise InputError("performance_reserve.payload_element", element, "an element of the vehicle: " + ", ".join(names))
+    k = names.index(element)
+    el = vehicle.elements[k]
+    props = np.asarray(el.props, float).reshape(-1, 10)
+    m_dry = float(props[0, 0])
+    off = check_range("performance_reserve.payload_offload [kg]", float(offload_kg), 0.0, m_dry, hi_open=True)
+    frac = off / m_dry
+    elements = list(vehicle.elements)
+    elements[k] = dataclasses.replace(el, props=props - frac * props[0][None, :])
+    meta = dict(vehicle.metadata)
+    des = meta.get("design")
+    if isinstance(des, VehicleDesign):
+        eds = list(des.elements)
+        for j, ed in enumerate(eds):
+            if ed.name == element:
+                eds[j] = dataclasses.replace(ed, components=tuple(
+                    dataclasses.replace(c, mass_kg=c.mass_kg * (1.0 - frac)) for c in ed.components))
+        meta["design"] = dataclasses.replace(des, elements=tuple(eds))
+    meta["performance_reserve"] = {"payload_element": element, "payload_offload_kg": off,
+                                   "payload_kg": m_dry - off, "payload_file_kg": m_dry,
+                                   "success_probability": success_probability}
+    return dataclasses.replace(vehicle, elements=tuple(elements), metadata=meta)
+
+
+def load_vehicle_for_mission(vehicle, mission="als", payload_offload_kg: float | None = None) -> VehicleModel:
+    """The vehicle a mission flies: ``load_vehicle(vehicle)`` with the mission's flight performance reserve taken
+    off its payload (``[performance_reserve]``: ``payload_offload`` from ``payload_element``, issue 17.1), by
+    :func:`with_payload_offload`. The one loader of the nominal ascent (``runs.wiring.ascent.build``), the design
+    (``runs.commands.design.build_model``), the re-plan and the Monte Carlo.
+
+    vehicle: a name or path (``load_vehicle``) or a loaded VehicleModel without an offload; mission: a name, path or
+    :class:`Mission`; payload_offload_kg: None = the mission's, 0 = none (the vehicle file's payload), else [kg].
+    The returned model's ``metadata['performance_reserve']`` states the payload flown and the offload (also with
+    no offload, so that every summary can report them)."""
+    mis = mission if isinstance(mission, Mission) else load_mission(mission)
+    veh = vehicle if isinstance(vehicle, VehicleModel) else load_vehicle(vehicle)
+    off = mis.payload_offload_kg if payload_offload_kg is None else float(payload_offload_kg)
+    return with_payload_offload(veh, off, mis.payload_element, mis.reserve_success_probability)
+
+
+def performance_reserve_summary(vehicle: VehicleModel) -> dict:
+    """The summary JSONs' ``performance_reserve`` block for a vehicle from :func:`load_vehicle_for_mission`:
+    payload_element, payload_kg (flown), payload_file_kg, payload_offload_kg, success_probability (None: no
+    offload stated); for a vehicle loaded without a mission, payload_offload_kg 0 and the rest None."""
+    r = vehicle.metadata.get("performance_reserve")
+    if r is None:
+        return {"payload_element": None, "payload_kg": None, "payload_file_kg": None, "payload_offload_kg": 0.0,
+                "success_probability": None}
+    return dict(r)
+
+
 _WHEN_DIM = {"altitude": ("altitude_m", "length"), "qbar": ("qbar_Pa", "pressure"),
              "speed": ("speed_m_s", "speed"), "inertial_speed": ("inertial_speed_m_s", "speed"), "mach": ("mach", "1")}
 

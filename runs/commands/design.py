@@ -39,7 +39,7 @@ def site_geocentric_radius(lat_rad: float, alt_m: float = 0.0) -> float:
 
 
 def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None, dt=1.0, earth_model="round",
-                peg_dt_s=None, t_peg_s=None, like_for_like=False, j2=True, **model_kw):
+                peg_dt_s=None, t_peg_s=None, like_for_like=False, j2=True, reserve=None, **model_kw):
     """PredictiveModel for a vehicle/mission from the data files. wind_scale None: the mission's design scale;
     t_peg_s / peg_dt_s None: the mission's (PEG engagement by ``Mission.peg_start_time`` at the nominal booster
     separation, the rule the 6DOF flies); model_kw go to PredictiveModel (e.g. phase4_plane, exo_pointing;
@@ -52,14 +52,24 @@ def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None
     lies 6.9 km too far from the Earth's centre: +0.9 % on-orbit mass), phase 4 in 3-D to the plane of the
     mission's inclination with the plane change and J2 (``phase4_plane='target'``, as ``gnc.fsw.full_ascent.PegPhase4``
     targets), and PEG updated every ``SIXDOF_PEG_UPDATE_S`` (the 6DOF's cycle; the mission's 6 s cycle flies the
-    first, cold-start steering for 6 s: -0.65 %). j2 False: the like-for-like phase 4 without the J2 term."""
+    first, cold-start steering for 6 s: -0.65 %). j2 False: the like-for-like phase 4 without the J2 term.
+
+    reserve (None: ``like_for_like``): a vehicle given by name flies the mission's flight performance reserve
+    (``vehicles.loader.load_vehicle_for_mission``: the payload net of ``[performance_reserve] payload_offload``),
+    as the 6DOF's ``runs.wiring.ascent.build`` does; False: the vehicle file's payload (the thesis' vehicle of the
+    design sweep against Tables 6.1-6.2, whose on-orbit masses carry no reserve). A VehicleModel is flown as given
+    (e.g. ``build(setup).vehicle``, already the mission's)."""
     from flightsim.atmosphere import US76
     from flightsim.earth import Earth
     from flightsim.wind import WindProfile
     from gnc.planning.predictive import InsertionTarget, LaunchSite, PredictiveModel
-    from vehicles.loader import load_mission, load_vehicle, load_wind_profile
+    from vehicles.loader import load_mission, load_vehicle, load_vehicle_for_mission, load_wind_profile
     mis = load_mission(mission) if isinstance(mission, str) else mission
-    veh = load_vehicle(vehicle) if isinstance(vehicle, str) else vehicle
+    if isinstance(vehicle, str):
+        with_reserve = like_for_like if reserve is None else bool(reserve)
+        veh = load_vehicle_for_mission(vehicle, mis) if with_reserve else load_vehicle(vehicle)
+    else:
+        veh = vehicle
     earth = Earth.sphere(mis.earth_radius_m, rotating=True, mu=mis.mu_m3_s2, omega=mis.omega_rad_s)
     wind = None
     prof = wind_profile or mis.design_wind
@@ -178,6 +188,8 @@ def main(args) -> int:
     # burn-out mass: every element that reaches orbit with no propellant left (core dry + payload); the difference
     # to the on-orbit mass is the core propellant left at cutoff, the flight performance reserve the design carries
     veh = model.vehicle
+    from vehicles.loader import performance_reserve_summary
+    reserve = performance_reserve_summary(veh)          # the payload flown and the reserve it is net of
     kept = np.array([not e.jettison_on_depletion for e in veh.elements])
     burnout = float(veh.mass_properties(np.zeros(len(veh.elements)), kept)[0])
     sixdof, note = (None, "skipped (--no-sixdof)") if args.no_sixdof else fly_sixdof(traj, ws, args.vehicle,
@@ -211,6 +223,8 @@ def main(args) -> int:
         "q_end_bounded_Pa": float((problem.q_end_model or problem.model).run(problem.rows(res.x[None, :]))
                                   .q_end_Pa[0]),
         "burnout_mass_kg": burnout,
+        "payload_kg": reserve["payload_kg"],
+        "performance_reserve": reserve,
         "propellant_at_cutoff_kg": res.on_orbit_mass_kg - burnout,
         "predictive_model": {"like_for_like": True, "radius_m": model.radius_m,
                              "phase4_plane": model.phase4_plane, "peg_update_s": model.peg_dt_s},

@@ -345,7 +345,8 @@ def performance_reserve(table, flight) -> dict:
     r = flight._ctx()["reserve"]
     m = table["propellant_margin_kg"].to_numpy(float) if "propellant_margin_kg" in table else []
     P = r.success_probability
-    out = {"payload_offload_kg": flight.payload_offload(), "success_probability": P if math.isfinite(P) else None}
+    out = {"payload_offload_kg": flight.payload_offload(), "success_probability": P if math.isfinite(P) else None,
+           "payload_kg": flight._ctx()["b"].vehicle.metadata["performance_reserve"]["payload_kg"]}
     if math.isfinite(P):
         out.update(reserve_for_probability(m, (P,)))
     return out

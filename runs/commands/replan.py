@@ -205,6 +205,7 @@ def main(args) -> int:
                             "m_baseline_6dof_kg": base6},
                "qalpha_limit_design_psf_deg": prep["b"].qa_lim / PSF_DEG,
                "without_replan": part(s0, without.result), "with_replan": part(s_with, res), "replan_events": ev,
+               "payload_kg": s0["payload_kg"], "performance_reserve": s0["performance_reserve"],
                "note": "fuel_pad_met of a flight: reached orbit and its 6DOF on-orbit mass >= m_baseline_6dof_kg "
                        "(the pad is zero after t_winds): the baseline with the same relative pad as the predictive "
                        "one, scaled to the 6DOF mass of the plan flown in its design wind (the predictive "

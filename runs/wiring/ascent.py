@@ -85,6 +85,8 @@ class AscentSetup:
                                            # mission's); the target inclination stays the mission's
     steering: str = "profile"              # phase 3: 'profile' = stored acceleration direction + load relief
                                            # (the thesis' flight mode); 'shape' = fly the alpha shape itself
+    payload_offload_kg: float | None = None  # payload given up for the flight performance reserve [kg] (None:
+                                           # the mission's [performance_reserve]; 0: the vehicle file's payload)
 
     def __post_init__(self):
         check_setup(self)
@@ -97,7 +99,7 @@ def check_setup(s: "AscentSetup") -> None:
            "theta_f_deg": (45.0, 90.0, False), "alpha1_deg": (-30.0, 30.0, False), "alpha2_deg": (-30.0, 30.0, False),
            "qalpha_limit_psf_deg": (0.0, 1e5, True), "thrust_scale": (0.0, 10.0, True), "dt": (0.0, 0.1, True),
            "peg_update_s": (0.0, 600.0, True), "t_final": (0.0, 1e5, True), "record_dt": (0.0, 600.0, True),
-           "t_end_s": (0.0, 3600.0, True), "t_kick_s": (0.0, 600.0, True)}
+           "t_end_s": (0.0, 3600.0, True), "t_kick_s": (0.0, 600.0, True), "payload_offload_kg": (0.0, 1e7, False)}
     for name, (lo, hi, lo_open) in rng.items():
         v = getattr(s, name)
         if v is not None:
@@ -171,12 +173,14 @@ def build(setup: AscentSetup):
     from gnc.control.onboard import OnboardModel
     from gnc.navigation.strapdown import LaunchSite
     from runs.wiring.atmospheric_ascent import booster_separation_time, initial_state
-    from vehicles import load_mission, load_vehicle, load_wind_profile
+    from vehicles import load_mission, load_vehicle_for_mission, load_wind_profile
 
     b = AscentBuild()
-    b.vehicle = load_vehicle(setup.vehicle)
-    b.vehicle_source, b.dt = setup.vehicle, setup.dt
     b.mission = mis = load_mission(setup.mission)
+    # the vehicle the mission flies: its payload net of the flight performance reserve (issue 17.1), the one
+    # loader of the design, the re-plan and the Monte Carlo too
+    b.vehicle = load_vehicle_for_mission(setup.vehicle, mis, setup.payload_offload_kg)
+    b.vehicle_source, b.dt = setup.vehicle, setup.dt
     if setup.azimuth_deg is not None:
         az = check_range("AscentSetup.azimuth_deg", setup.azimuth_deg, 0.0, 360.0) * DEG
         b.mission = mis = dataclasses.replace(mis, azimuth_rad=az, inclination_target_rad=mis.inclination_rad)
@@ -400,7 +404,15 @@ def summarize(b: AscentBuild, setup: AscentSetup, res: SimResult, run: int = 0, 
         "design_shape": b.shape, "t_kick_s": b.t_kick, "attitude_reference": b.attitude_reference,
         "peg_update_s": b.peg_update_s, "thrust_scale": t.thrust_scale, "dt_s": t.dt_s,
         "wall_time_s": t.wall_time_s, "events": list(t.events),
+        **_reserve_keys(b.vehicle),
     }
+
+
+def _reserve_keys(vehicle) -> dict:
+    """summary.json's payload_kg (the payload flown) and performance_reserve (vehicles.loader)."""
+    from vehicles.loader import performance_reserve_summary
+    r = performance_reserve_summary(vehicle)
+    return {"payload_kg": r["payload_kg"], "performance_reserve": r}
 
 
 def fly(setup: AscentSetup | None = None, progress=None, seed=None) -> AscentOutcome:

@@ -125,8 +125,9 @@ class PerformanceReserve:
     the ``1 - success_probability`` quantile of the propellant margin (left at cutoff, negative: what a depleted
     run lacked) of the default study flown with the vehicle file's payload, turned into payload by the measured
     exchange ratio (propellant margin gained per kg of payload given up). ``payload_offload_kg`` is the payload the
-    mission gives up for it: every Monte Carlo run flies the payload element that much lighter
-    (``AscentMC._vehicle``), so the vehicle flies with the reserve. The sizing numbers are stated in the mission
+    mission gives up for it: the nominal ascent, the design, the re-plan and every Monte Carlo run fly the payload
+    element that much lighter (``vehicles.loader.load_vehicle_for_mission``, the one loader), so the vehicle flies
+    with the reserve. The sizing numbers are stated in the mission
     file next to the key; ``flightsim montecarlo`` reports, for a study (stats.json
     ``margins.performance_reserve``, ``flightsim.study.stats.reserve_for_probability``), the margin quantile at that
     probability and the runs short of propellant, i.e. the success probability the reserve bought."""
@@ -406,10 +407,10 @@ class AscentMC:
 
     def payload_offload(self, c=None) -> float:
         """Payload given up for the flight performance reserve [kg]: this object's ``payload_offload_kg``, or
-        (None) the mission's ``[performance_reserve] payload_offload`` (``PerformanceReserve``)."""
-        if self.payload_offload_kg is not None:
-            return float(self.payload_offload_kg)
-        return float((c or self._ctx())["reserve"].payload_offload_kg)
+        (None) the mission's ``[performance_reserve] payload_offload`` (``PerformanceReserve``), as the vehicle
+        the runs fly was loaded with (``vehicles.loader.load_vehicle_for_mission`` in ``runs.wiring.ascent.build``:
+        the vehicle, its onboard model and PEG's burnout mass all carry the payload net of it)."""
+        return float((c or self._ctx())["b"].vehicle.metadata["performance_reserve"]["payload_offload_kg"])
 
     def qalpha_limit_Pa_rad(self) -> float:
         """The Q-alpha limit the flight software flies [Pa rad] (the mission's unless overridden)."""
@@ -421,7 +422,9 @@ class AscentMC:
         """Run the nominal design (``runs.wiring.ascent.design_profile`` at dt = 0.01 s in the design wind) once and
         return the flight function carrying its stored profile."""
         from runs.wiring.ascent import AscentSetup, build, design_profile
-        setup = AscentSetup(vehicle=vehicle, mission=mission, qalpha_limit_psf_deg=kw.get("qalpha_limit_psf_deg"))
+        # the profile is designed for the vehicle the runs fly: the payload net of the reserve (payload_offload_kg)
+        setup = AscentSetup(vehicle=vehicle, mission=mission, qalpha_limit_psf_deg=kw.get("qalpha_limit_psf_deg"),
+                            payload_offload_kg=kw.get("payload_offload_kg"))
         b = build(setup)
         prof, _ = design_profile(b, setup)
         return cls(tuple(np.asarray(prof.t_s, float).tolist()), tuple(np.asarray(prof.pitch_rad, float).tolist()),
@@ -432,7 +435,7 @@ class AscentMC:
         designs on the same time grid differ only in the pitch), the flight settings and the relief law."""
         return (self.vehicle, self.mission, self.dt, self.record_dt, self.qalpha_limit_psf_deg,
                 tuple(self.profile_t_s), tuple(self.profile_pitch_rad), self.replan, tuple(self.replan_times_s),
-                self.pad_fraction, self.relief)
+                self.pad_fraction, self.relief, self.payload_offload_kg)
 
     def _ctx(self):
         """Per-process cache of the built vehicle, mission and flight software (not pickled)."""
@@ -444,7 +447,8 @@ class AscentMC:
             from vehicles import load_wind_profile
             setup = AscentSetup(vehicle=self.vehicle, mission=self.mission, dt=self.dt,
                                 qalpha_limit_psf_deg=self.qalpha_limit_psf_deg,
-                                guidance_overrides=relief_overrides(self.relief))
+                                guidance_overrides=relief_overrides(self.relief),
+                                payload_offload_kg=self.payload_offload_kg)
             b = build(setup)
             prof = AccelDirectionProfile(np.array(self.profile_t_s), np.array(self.profile_pitch_rad))
             from vehicles.loader import _resolve
@@ -559,8 +563,9 @@ class AscentMC:
         return g, float(t[1] - t[0])
 
     def _vehicle(self, c, draws):
-        """The batch's vehicle dispersions: (multipliers, VehicleDeltas, lift-off-thrust-weighted mean scales), with
-        the payload given up for the flight performance reserve (``payload_offload``)."""
+        """The batch's vehicle dispersions: (multipliers, VehicleDeltas, lift-off-thrust-weighted mean scales). The
+        payload given up for the flight performance reserve is in the vehicle itself (``payload_offload``), known
+        to the flight software as the mission's payload, not a dispersion."""
         from flightsim.deltas import VehicleDeltas
         veh = c["b"].vehicle
 
@@ -594,15 +599,6 @@ class AscentMC:
             z = np.zeros(len(draws))
             dcg[el.name] = np.stack([col(f"vehicle.mass.{el.name}.cg_x_delta"), z,
                                      col(f"vehicle.mass.{el.name}.cg_z_delta")], axis=1)
-        # the flight performance reserve: the mission's payload is the capability net of it (PerformanceReserve)
-        off = self.payload_offload(c)
-        if off > 0.0:
-            pe = c["reserve"].payload_element
-            if pe not in dm:
-                from flightsim.errors import InputError
-                raise InputError("performance_reserve.payload_element", pe,
-                                 "an element of the vehicle: " + ", ".join(dm))
-            dm[pe] = dm[pe] - off
         deltas = VehicleDeltas(thrust_scale=ts, mdot_scale=ms, misalignment_rad=mis, dry_mass_kg=dm, dry_cg_m=dcg,
                                xcp_m=col("vehicle.aero.xcp_delta"))
         mult = {"CA": col("vehicle.aero.CA_scale", 1.0), "CN": col("vehicle.aero.CN_scale", 1.0)}
@@ -902,7 +898,7 @@ def save_flight(flight: AscentMC, out_dir) -> None:
     from pathlib import Path
     d = {k: getattr(flight, k) for k in ("vehicle", "mission", "dt", "record_dt", "history_dt", "t_final", "sensors",
                                          "qalpha_limit_psf_deg", "replan", "replan_times_s", "pad_fraction",
-                                         "relief")}
+                                         "relief", "payload_offload_kg")}
     d["replan_times_s"] = list(d["replan_times_s"])
     d["profile_t_s"], d["profile_pitch_rad"] = list(flight.profile_t_s), list(flight.profile_pitch_rad)
     p = Path(out_dir)
