@@ -208,11 +208,19 @@ def test_over_budget_keeps_plan(prep):
     assert fsw.qalpha_limit() == fsw.qa_initial
 
 
-@pytest.mark.xfail(strict=True, reason="issue 20: since the predictive model flies the flight software's kick trim "
-                   "(thrust-only eps_T), the re-planner still raises the limit, now 2,750 -> 3,041 psf-deg (prediction "
-                   "165,332 kg against 165,316 kg required), but the re-planned flight breaks up at 158.6 s after "
-                   "separation (before: on the target orbit, Q-alpha over the capability at max Q); the story is "
-                   "s6h17's to re-measure (note /work/notes/s6/s6h20-for-s6h17.md)")
+@pytest.mark.xfail(strict=True, reason="issue 17: the re-planner raises the limit as the thesis' does (with the flight "
+                   "performance reserve 2,750 -> 2,796 psf-deg, prediction 164,748 kg against 164,727 kg required; "
+                   "3,041 psf-deg without the reserve), but the re-planned flight, like the open-loop one, breaks up "
+                   "at 158 s. Cause (re-flown): the load relief's runaway in the 100 % headwind (flatter path -> higher "
+                   "Q -> smaller allowed alpha), Q-alpha held at the limit from 40 s to 142 s, brings the core to "
+                   "booster separation (150.2 s) at Q = 29 kPa; the statically unstable "
+                   "core alone needs -5.5 of its 9 deg gimbal to hold 1 deg of alpha there, and after PEG engagement "
+                   "(155.5 s, with the yaw into the target plane due south) the gimbals saturate and alpha diverges "
+                   "1 -> 63 deg in 6 s. Q at PEG engagement falls with the limit set at 60 s (2,500: 55 kPa, 3,000: "
+                   "18 kPa, 3,500: 5.1 kPa and orbit at 3,833 psf-deg, 4,000: structural at 61 s); the re-plan's "
+                   "prediction (the alpha shape, PEG at 120 s) sees neither the break-up nor that Q (it predicts "
+                   "164,462 kg for the current plan): a prediction of the flight's engagement Q would be needed, "
+                   "README re-planning section")
 def test_thesis_story_optimum_shape_limit_rises(assumed_budget_vehicle, due_south_mission):
     """The 60 % optimum shape of ``flightsim design`` (84, 10.5, 14 deg) flown open loop in 100 % dives into the
     ground; at 60 s the predictive simulation finds the mass short of the requirement on the current limit and
