@@ -47,7 +47,11 @@ Sources never call each other; adding one is one function and one sum in ``deriv
 Equations: ``r' = v``, ``v' = g(r) + C_IB F_B / m``, ``q' = 0.5 Omega(w) q``,
 ``w' = J^-1 (M_B - w x J w)`` (quasi-rigid body: the J-dot and jet-damping terms are neglected, as in the thesis),
 ``p_e' = -sum(mdot of the running groups drawing from e)``,
-``delta' = clip((clip(delta_cmd, +-lim) - delta) / tau, +-rate)`` per actuator.
+``delta' = clip((clip(delta_cmd, +-lim) - delta) / tau, +-rate)`` per actuator. The actuator is not integrated
+by RK4: its command is held over a step (it changes at frame boundaries only), so the stepper advances it with the
+exact solution of that equation (``actuator_exact``) and gives the other states its exact value at each RK4 stage
+time. RK4 on the lag itself would be unusable at the frame-long step (h / tau = 2: amplification 1/3 per step
+instead of exp(-2) = 0.14, and the rate-limit corner is not smooth).
 """
 
 from __future__ import annotations
@@ -633,7 +637,7 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
                                                     work, hint)
     Fx, Fy, Fz, Mx, My, Mz = FAx, FAy, FAz, MAx, MAy, MAz
     # actuator dynamics (every actuator, running or not): first-order lag with rate limit towards the limited
-    # command
+    # command (the equation; the RK4 stepper advances it exactly instead, _rk4)
     nA = ea_i.shape[0]
     for a in range(nA):
         lim = ea_f[a, 4]
@@ -735,6 +739,48 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
 
 
 # ----------------------------------------------------------------------------- stepping one trajectory
+@njit(inline="always", **KJIT)
+def actuator_exact(d0, dc, s, tau, rate, decay):
+    """Deflection [rad] s [s] after d0 [rad] under the held (limited) command dc [rad]: the exact solution of
+    d' = clip((dc - d) / tau, +-rate) (tau [s] > 0, rate [rad/s] > 0); decay = exp(-s / tau), given by the caller
+    (one exp per step and time constant). Beyond the band |dc - d| > rate tau the actuator moves at the rate limit
+    until it reaches the band at t1 = (|dc - d0| - rate tau) / rate, then decays towards dc with tau."""
+    e = dc - d0
+    band = rate * tau
+    if e > band:
+        t1 = (e - band) / rate
+        if s <= t1:
+            return d0 + rate * s
+        return dc - band * math.exp(-(s - t1) / tau)
+    if e < -band:
+        t1 = (-e - band) / rate
+        if s <= t1:
+            return d0 - rate * s
+        return dc + band * math.exp(-(s - t1) / tau)
+    return dc - e * decay
+
+
+@njit(inline="always", **KJIT)
+def _actuators_at(xi, xt, iD, nA, ea_f, uc, s):
+    """xt's deflections := the exact ones s [s] after xi's (``actuator_exact``, the commands uc held; actuators
+    with one time constant share one exp)."""
+    tau_m = -1.0
+    decay = 1.0
+    for a in range(nA):
+        lim = ea_f[a, 4]
+        tau = ea_f[a, 5]
+        if tau != tau_m:
+            tau_m = tau
+            decay = math.exp(-s / tau)
+        for k in range(2):
+            dc = uc[a, k]
+            if dc > lim:
+                dc = lim
+            if dc < -lim:
+                dc = -lim
+            xt[iD + 2 * a + k] = actuator_exact(xi[iD + 2 * a + k], dc, s, tau, ea_f[a, 6], decay)
+
+
 @njit(inline="always", **KJIT)
 def _group_mdot(i, e, di, eg_i, eg_f, pm, nG):
     md = 0.0
@@ -1036,8 +1082,12 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea
 
     The four stages run in one loop around a single (inlined) derivative call: k1 holds the stage derivative, k2
     the weighted sum k1 + 2 k2 + 2 k3 + k4 of the textbook formula (accumulated in that order); xt the stage state.
+    The actuator deflections are not RK4 states: their commands uc are held over the step, so each stage state
+    and the step's end get their exact values (``actuator_exact``) at the stage time.
     """
     nx = xi.shape[0]
+    nA = ea_i.shape[0]
+    iD = 13 + nE
     om = earth_p[4]
     hh = 0.5 * h
     # Earth-rotation angle at the stage times t, t + h/2, t + h by angle addition (one cos/sin pair per step)
@@ -1078,22 +1128,28 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea
             for j in range(nx):
                 k2[j] = k1[j]
                 xt[j] = xi[j] + hh * k1[j]
+            _actuators_at(xi, xt, iD, nA, ea_f, uc, hh)
         elif st == 1:
             for j in range(nx):
                 k2[j] = k2[j] + 2.0 * k1[j]
                 xt[j] = xi[j] + hh * k1[j]
+            _actuators_at(xi, xt, iD, nA, ea_f, uc, hh)
         elif st == 2:
             for j in range(nx):
                 k2[j] = k2[j] + 2.0 * k1[j]
                 xt[j] = xi[j] + h * k1[j]
+            _actuators_at(xi, xt, iD, nA, ea_f, uc, h)
         else:
             for j in range(nx):
                 k2[j] = k2[j] + k1[j]
     if table_out:
         return 4
+    _actuators_at(xi, k1, iD, nA, ea_f, uc, h)       # the deflections at the step's end (k1 is free now)
     h6 = h / 6.0
     for j in range(nx):
         xi[j] += h6 * k2[j]
+    for j in range(iD, iD + 2 * nA):
+        xi[j] = k1[j]
     # quaternion renormalisation (keeps |q| = 1 to round-off)
     qn = math.sqrt(xi[6] * xi[6] + xi[7] * xi[7] + xi[8] * xi[8] + xi[9] * xi[9])
     for j in range(6, 10):

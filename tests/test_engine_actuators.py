@@ -132,3 +132,53 @@ def test_group_commands_drive_every_actuator_of_the_group():
         out.append(r.final_x)
     assert np.allclose(out[0][0, 10:13], out[1][0, 10:13], rtol=1e-9, atol=1e-15)
     assert np.allclose(out[0][0, 0:6], out[1][0, 0:6], rtol=1e-13)
+
+
+class _StepCommand:
+    """A flight software that commands (pitch, yaw) = cmd [rad] from t = 0 and holds it (Python executive)."""
+
+    def __init__(self, cmd):
+        self.cmd = np.asarray(cmd, float)
+
+    def reset(self, n, t0):
+        self.n = n
+
+    def step(self, t, meas):
+        from flightsim.fsw import Commands
+        return Commands(delta_cmd=np.broadcast_to(self.cmd, (self.n, 1, 2)).copy(),
+                        engine_on=np.ones((self.n, 1), bool))
+
+
+def _lag_rate_limited(d0, c, t, tau, rate):
+    """The first-order lag with rate limit from d0 towards c, written from its two phases (numpy): the slew at
+    the rate limit until |c - d| = rate tau, then the exponential decay with tau."""
+    e = c - d0
+    band = rate * tau
+    if abs(e) <= band:
+        return c - e * np.exp(-t / tau)
+    t1 = (abs(e) - band) / rate
+    sg = np.sign(e)
+    return np.where(t <= t1, d0 + sg * rate * t, c - sg * band * np.exp(-(t - t1) / tau))
+
+
+@pytest.mark.parametrize("dt", [0.1, 0.01])
+def test_actuator_lag_and_rate_limit_are_exact_at_every_step(dt):
+    """The stepper advances the deflections with the exact solution of the lag with rate limit (the command is
+    held over a frame), so they equal the analytic response at every recorded time to round-off, whatever the
+    step: here a 5 deg pitch step (0.45 s at the 10 deg/s limit, then the 0.05 s lag; tau/dt = 0.5 at dt = 0.1,
+    where RK4 on the lag itself would be off by a factor 2.5 per step) and a 0.2 deg yaw step (inside the
+    band rate tau = 0.5 deg: the lag alone). Tolerance 1e-12 rad: round-off of the sums over steps."""
+    veh = _vehicle(per_engine=False)
+    cmd = np.radians([5.0, 0.2])
+    sim = Simulation(veh, dt=dt, fsw_dt=0.1, alt_min_m=None, flight_software=_StepCommand(cmd))
+    ic = InitialState.from_geodetic(0.0, 0.0, 1.0e6)
+    res = sim.run(ic, 1.5)
+    iD = list(res.state_names).index("delta_core_pitch_rad")
+    t = res.t - res.t[0]
+    tau, rate = 0.05, math.radians(10.0)
+    for k in range(2):
+        got = res.x[0, :, iD + k]
+        # the first frame's command acts from t = 0 (the recorded first row is before any step)
+        want = _lag_rate_limited(0.0, cmd[k], t, tau, rate)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    assert res.x[0, -1, iD] == pytest.approx(cmd[0], abs=1e-6)     # settled after 1.5 s (exp(-21))

@@ -2,14 +2,17 @@
 
     python runs/bench/montecarlo.py                          # 1,000 wind-dispersed ascents, 2 workers; last line JSON
     python runs/bench/montecarlo.py --runs 200 --batch-size 50 100 --workers 1 2
-    python runs/bench/montecarlo.py --check-dt               # insertion accuracy at dt = 0.05 vs 0.01 s
+    python runs/bench/montecarlo.py --check-dt               # 6 cases at dt = 0.01, 0.05, 0.1 s: insertion, Q-alpha
+    python runs/bench/montecarlo.py --dt 0.01 --keep A; python runs/bench/montecarlo.py --keep B
+    python runs/bench/montecarlo.py --compare A B            # per-run metric differences of two kept studies
 
 Each configuration runs a fresh study (default spec ``vehicles/dispersions/default.toml``: Van69 scaled, Dryden
 turbulence, discrete gust, thrust/Isp, CA/CN, IMU errors, initial attitude) into a temporary directory. Timed:
 ``wall_s`` = the study (``Study.run``: worker start-up, numba cache load, drawing, flying, writing, statistics),
 without the one nominal design run (``design_s``, pre-flight, once per study) and without the plots. Peak memory
 is the largest sum of proportional set sizes of this process and its workers (``PeakRSS``), sampled every 0.5 s.
-Target (issue 8): 1,000 flights in <= 30 s on this 2-core machine, peak memory <= 2 GB.
+Targets: issue 8, 1,000 flights in <= 30 s on this 2-core machine, peak memory <= 2 GB; issue 16, the study in <= 20 x
+the wall time of JSBSim's J246 script measured in the same run (``/work/shared/peers/README.md``).
 """
 
 from __future__ import annotations
@@ -71,9 +74,10 @@ class PeakRSS:
         self._sample()
 
 
-def check_dt(dts=(0.01, 0.05)) -> dict:
-    """Insertion errors of a few undispersed cases (60 % / 100 % Van69 headwind, thrust 0.98/1.00/1.02 at
-    nominal mass flow, ideal IMU) flown at each dt; issue 5's tolerances apply."""
+def check_dt(dts=(0.01, 0.05, 0.1)) -> dict:
+    """Insertion errors and Q-alpha peaks of a few undispersed cases (60 % / 100 % Van69 headwind, thrust
+    0.98/1.00/1.02 at nominal mass flow, ideal IMU) flown at each dt; the differences of each dt from the first
+    (the finest) are the step's error estimate (issue 5's insertion tolerances apply)."""
     import dataclasses
 
     from runs.wiring.mc_ascent import INSERTION_TOL, AscentMC
@@ -87,6 +91,7 @@ def check_dt(dts=(0.01, 0.05)) -> dict:
                 d[f"vehicle.engines.{el}.thrust_scale"] = th
                 d[f"vehicle.engines.{el}.isp_scale"] = th      # mass flow nominal, as issue 5's +-2 % thrust case
             cases.append(d)
+    keys = ("on_orbit_mass_kg", "max_qalpha_psf_deg", *INSERTION_TOL)
     out = {}
     for dt in dts:
         f = dataclasses.replace(f0, dt=dt)
@@ -96,14 +101,48 @@ def check_dt(dts=(0.01, 0.05)) -> dict:
         for c, r in zip(cases, res):
             rows.append({"wind_scale": c["wind.profile.scale"], "thrust": c["vehicle.engines.core.thrust_scale"],
                          "status": r.get("status", "ok"), "on_orbit_mass_kg": round(r["on_orbit_mass_kg"], 1),
+                         "max_qalpha_psf_deg": round(r["max_qalpha_psf_deg"], 2),
                          **{k: round(r.get(k, float("nan")), 5) for k in INSERTION_TOL},
                          "insertion_ok": r.get("insertion_ok")})
             print(f"dt {dt}: " + json.dumps(rows[-1]))
         out[str(dt)] = {"wall_s": round(time.perf_counter() - t0, 2), "cases": rows}
-    a, b = out[str(dts[0])]["cases"], out[str(dts[-1])]["cases"]
-    diff = {k: max(abs(x[k] - y[k]) for x, y in zip(a, b)) for k in ("on_orbit_mass_kg", *INSERTION_TOL)}
+    a = out[str(dts[0])]["cases"]
+    diff = {}
+    for dt in dts[1:]:
+        b = out[str(dt)]["cases"]
+        diff[str(dt)] = {k: max(abs(x[k] - y[k]) for x, y in zip(a, b)) for k in keys}
+        print("max |difference| between dt = %g and %g s: %s" % (dts[0], dt, json.dumps(diff[str(dt)])))
     out["max_abs_difference"] = diff
-    print("max |difference| between dt = %g and %g s: %s" % (dts[0], dts[-1], json.dumps(diff)))
+    return out
+
+
+COMPARE = ("max_qalpha_psf_deg", "max_q_Pa", "max_alpha_in_air_deg", "max_attitude_error_deg", "max_gimbal_deg",
+           "on_orbit_mass_kg", "propellant_margin_kg", "meco_s", "apogee_alt_km", "perigee_alt_km",
+           "altitude_error_m", "speed_error_m_s", "flight_path_angle_error_deg", "inclination_error_deg")
+
+
+def compare(dir_a, dir_b) -> dict:
+    """Per-run differences of two kept studies of the same runs (for instance two steps dt, the first the finer):
+    for each metric that decides success the largest, 99th-percentile and median |B - A| over the runs, both
+    studies' 99th percentile and maximum, and the runs whose outcome or failure class differs."""
+    import numpy as np
+    import pandas as pd
+    a = pd.read_csv(Path(dir_a) / "runs.csv").sort_values("run").set_index("run")
+    b = pd.read_csv(Path(dir_b) / "runs.csv").sort_values("run").set_index("run")
+    common = a.index.intersection(b.index)
+    a, b = a.loc[common], b.loc[common]
+    out = {"runs": int(len(common))}
+    for k in COMPARE:
+        if k not in a or k not in b:
+            continue
+        x, y = a[k].to_numpy(float), b[k].to_numpy(float)
+        d = np.abs(y - x)
+        out[k] = {"max_abs": float(np.nanmax(d)), "p99_abs": float(np.nanpercentile(d, 99)),
+                  "median_abs": float(np.nanmedian(d)), "p99": [float(np.nanpercentile(x, 99)), float(np.nanpercentile(y, 99))],
+                  "max": [float(np.nanmax(x)), float(np.nanmax(y))]}
+    for k in ("outcome", "failure_class"):
+        if k in a and k in b:
+            out[f"{k}_differs"] = int((a[k].astype(str) != b[k].astype(str)).sum())     # NaN reads "nan" on both
     return out
 
 
@@ -128,7 +167,8 @@ def one(n_runs, workers, batch_size, seed, spec, dt, record_dt, keep=None) -> di
             res = study.run()
             wall = time.perf_counter() - t1
         ru1 = [resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)]
-        cpu = sum((b.ru_utime + b.ru_stime) - (a.ru_utime + a.ru_stime) for a, b in zip(ru0, ru1))
+        cpu_parts = [(b.ru_utime + b.ru_stime) - (a.ru_utime + a.ru_stime) for a, b in zip(ru0, ru1)]
+        cpu = sum(cpu_parts)
         st = res.stats
         return {"runs": n_runs, "workers": workers, "batch_size": batch_size, "dt_s": dt, "record_dt_s": record_dt,
                 "wall_s": round(wall, 2), "flights_per_min": round(60.0 * n_runs / wall, 1),
@@ -136,6 +176,9 @@ def one(n_runs, workers, batch_size, seed, spec, dt, record_dt, keep=None) -> di
                 # CPU time of this process and its (finished) workers: independent of other jobs on the machine;
                 # cpu_s / cores is what the study would take with the cores to itself
                 "cpu_s": round(cpu, 1), "cpu_ms_per_flight": round(1e3 * cpu / n_runs, 1),
+                # of which this process (the warm-up flight of prepare, the records, statistics and tables) and
+                # the workers (drawing and flying)
+                "cpu_parent_s": round(cpu_parts[0], 2), "cpu_workers_s": round(cpu_parts[1], 2),
                 "idle_machine_wall_estimate_s": round(cpu / max(1, workers or 1), 1), "completed": st["completed"], "failed": st["failed"],
                 "failure_reasons": st["failure_reasons"],
                 # success as the study judges it: the orbit reached (the final state inside the mission's
@@ -160,11 +203,18 @@ def main(argv=None) -> int:
     p.add_argument("--batch-size", type=int, nargs="+", default=[125])
     p.add_argument("--seed", type=int, default=2026)
     p.add_argument("--spec", default=str(DEFAULT_SPEC))
-    p.add_argument("--dt", type=float, default=0.05)
+    p.add_argument("--dt", type=float, default=0.1)
     p.add_argument("--record-dt", type=float, default=0.1)
     p.add_argument("--keep", default=None, help="keep the (last) study in this directory")
     p.add_argument("--check-dt", action="store_true", help="only the dt accuracy check")
+    p.add_argument("--compare", nargs=2, metavar=("DIR_A", "DIR_B"), default=None,
+                   help="only compare the per-run metrics of two kept studies")
     a = p.parse_args(argv)
+    if a.compare:
+        r = compare(*a.compare)
+        for k, v in r.items():
+            print(f"{k}: {json.dumps(v)}")
+        return 0
     if a.check_dt:
         r = check_dt()
         print(json.dumps(r["max_abs_difference"]))

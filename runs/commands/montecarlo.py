@@ -41,8 +41,8 @@ def add_arguments(p):
     p.add_argument("--out", default="out/montecarlo", help="output directory (default out/montecarlo)")
     p.add_argument("--vehicle", default="als", help="vehicle name or path (default als)")
     p.add_argument("--mission", default="als", help="mission name or path (default als)")
-    p.add_argument("--dt", type=float, default=0.05,
-                   help="RK4 step of the dispersed flights [s] (default 0.05; insertion accuracy checked in "
+    p.add_argument("--dt", type=float, default=0.1,
+                   help="RK4 step of the dispersed flights [s] (default 0.1, one step per frame; accuracy checked in "
                         "runs/bench/montecarlo.py --check-dt)")
     p.add_argument("--record-dt", type=float, default=0.1,
                    help="recording interval [s], a multiple of 0.1 (default 0.1: every flight-software frame); "

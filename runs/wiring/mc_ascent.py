@@ -357,7 +357,8 @@ class AscentMC:
     """Monte Carlo flight function of the full closed-loop ascent (module docstring). Build with ``design()``.
 
     profile_t_s, profile_pitch_rad: the stored acceleration-direction profile (design run). dt [s]: RK4 step of
-    the dispersed flights (0.01-0.05; the flight software frame stays 0.1 s); record_dt [s]: recording interval
+    the dispersed flights (0.01-0.1; default one step per 0.1 s flight-software frame: the actuator is advanced
+    exactly inside the step, ``flightsim.kernel.actuator_exact``; accuracy in ``runs/bench/montecarlo.py --check-dt``); record_dt [s]: recording interval
     (multiple of 0.1 s; maxima of Q, Q-alpha and gimbal are taken over the frames on this grid); history_dt [s]: spacing of
     the stored history; sensors: model the IMU errors of the draws (False: ideal IMU); faults: {run: 'raise' |
     'nan' | 'fail'} injected failures for tests.
@@ -367,7 +368,7 @@ class AscentMC:
     profile_pitch_rad: tuple
     vehicle: str = "als"
     mission: str = "als"
-    dt: float = 0.05
+    dt: float = 0.1
     record_dt: float = 0.1
     history_dt: float = 2.0
     t_final: float = 600.0
