@@ -203,6 +203,11 @@ def main(args) -> int:
           f"{fmt(s['peg_engaged_s'])} s; cutoff {fmt(s['meco_s'])} s")
     if s["reached_orbit"]:
         print(f"  on-orbit mass {s['on_orbit_mass_kg']:,.0f} kg ({s['on_orbit_mass_slug']:,.0f} slug)")
+    r = s.get("performance_reserve") or {}
+    if r.get("payload_kg") is not None:
+        print(f"  payload flown {r['payload_kg']:,.0f} kg: the vehicle file's {r['payload_file_kg']:,.0f} kg less the "
+              f"flight performance reserve's {r['payload_offload_kg']:,.0f} kg (sized for P = "
+              f"{r['success_probability'] if r['success_probability'] is not None else '-'})")
     else:       # no on-orbit mass and no insertion errors exist for a flight that did not reach orbit
         print(f"  DID NOT REACH ORBIT: {s['failure']}; on-orbit mass and insertion errors: none "
               f"(final mass {s['final_mass_kg']:,.0f} kg)")
