@@ -157,3 +157,14 @@ def test_one_vehicle_for_the_ascent_the_design_and_the_replan():
     assert s["performance_reserve"]["payload_offload_kg"] == pytest.approx(3000.0 * LB, rel=1e-12)
     assert s["performance_reserve"]["payload_file_kg"] == pytest.approx(100000.0 * LB, rel=1e-12)
     assert s["performance_reserve"]["success_probability"] == 0.9995
+
+
+def test_a_study_records_the_offload_it_flew(tmp_path):
+    """flight.json keeps payload_offload_kg, so a re-flight (runs.wiring.mc_ascent.refly) flies the payload the study
+    flew (0 = the vehicle file's), not the mission's current reserve."""
+    from runs.wiring.mc_ascent import AscentMC, load_flight, save_flight
+    f = AscentMC((0.0, 1.0), (1.5, 1.4), payload_offload_kg=0.0)
+    save_flight(f, tmp_path)
+    assert load_flight(tmp_path).payload_offload_kg == 0.0
+    save_flight(AscentMC((0.0, 1.0), (1.5, 1.4)), tmp_path)
+    assert load_flight(tmp_path).payload_offload_kg is None
