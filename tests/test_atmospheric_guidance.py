@@ -68,7 +68,8 @@ def _fly(cfg, q_of_t, alpha_follows=True, t_final=60.0, gamma=None):
 def test_phases_events_and_bucket_shape():
     lim = 2750 * PSF_DEG
     cfg = G.AtmosphericGuidanceConfig(h_rise_m=400 * FT, theta_f=87 * DEG, T_kick=8.0, shape="bucket",
-                                      alpha_1=5 * DEG, alpha_2=4 * DEG, qalpha_limit=lim, t_end_s=55.0)
+                                      alpha_1=5 * DEG, alpha_2=4 * DEG, qalpha_limit=lim, t_end_s=55.0,
+                                      kick_blend_s=0.0)     # the law itself, entered at once (blend: below)
     qprof = lambda t: 40e3 * math.exp(-((t - 35.0) / 10.0) ** 2)     # max Q 40 kPa at 35 s
     res = _fly(cfg, qprof)
     events = [(t, e[1]) for t, o in res for e in o.events]
@@ -110,7 +111,7 @@ def test_phases_events_and_bucket_shape():
 def test_new_alpha_profile_steers_to_the_limit():
     lim = 2500 * PSF_DEG
     cfg = G.AtmosphericGuidanceConfig(shape="new_alpha", alpha_1=-1 * DEG, qalpha_limit=lim, alpha_max=12 * DEG,
-                                      t_end_s=50.0)
+                                      t_end_s=50.0, kick_blend_s=0.0)
     qprof = lambda t: 35e3 * math.exp(-((t - 35.0) / 12.0) ** 2)
     res = _fly(cfg, qprof)
     ah = 0.0
@@ -118,6 +119,59 @@ def test_new_alpha_profile_steers_to_the_limit():
         if o.phase[0] == G.PHASE_STEER:
             ah += o.e_pitch[0]
             assert ah == pytest.approx(-min(lim / qprof(t), 12 * DEG), rel=1e-9)   # sign of alpha_1
+
+
+def test_blend_weight_is_the_kick_shape_with_its_derivatives():
+    """blend_weight_s: 0 -> 1 with the kick's shape; its rate and acceleration are the derivatives of the weight
+    (central differences, error O(h^2) ~ 1e-8 at h = 1e-4 s) and vanish at both ends; T <= 0: no blend."""
+    T = 4.0
+    h = 1e-4
+    for t in (0.3, 1.0, 2.0, 3.1, 3.9):
+        w, wd, wdd = G.blend_weight_s(t, T)
+        wp, wdp, _ = G.blend_weight_s(t + h, T)
+        wm, wdm, _ = G.blend_weight_s(t - h, T)
+        assert wd == pytest.approx((wp - wm) / (2 * h), abs=1e-7)
+        assert wdd == pytest.approx((wdp - wdm) / (2 * h), abs=1e-6)
+    assert G.blend_weight_s(2.0, T)[0] == pytest.approx(0.5, abs=1e-15)       # symmetric about the middle
+    assert G.blend_weight_s(-1.0, T) == (0.0, 0.0, 0.0) and G.blend_weight_s(5.0, T) == (1.0, 0.0, 0.0)
+    for t in (1e-6, T - 1e-6):                                                # rate, acceleration -> 0 at the ends
+        _, wd, wdd = G.blend_weight_s(t, T)
+        assert abs(wd) < 1e-9 and abs(wdd) < 1e-4
+    assert G.blend_weight_s(-1e-12, 0.0) == (1.0, 0.0, 0.0)
+    # the separation cap's weight: rises over T before the window, 1 inside it, 0 after
+    assert G.separation_weight_s(89.0, 100.0, 110.0, 10.0)[0] == 0.0
+    assert G.separation_weight_s(95.0, 100.0, 110.0, 10.0)[0] == pytest.approx(0.5)
+    assert G.separation_weight_s(105.0, 100.0, 110.0, 10.0)[0] == 1.0
+    assert G.separation_weight_s(110.5, 100.0, 110.0, 10.0)[0] == 0.0
+    assert G.separation_cap_s(0.2, 0.02, 0.5) == pytest.approx(0.11) and G.separation_cap_s(0.01, 0.02, 0.7) == 0.01
+
+
+def test_kick_end_blend_moves_from_the_held_attitude_to_the_alpha_law():
+    """With kick_blend_s the phase-3 attitude target is w (gamma_air + alpha_tgt) + (1 - w) theta_f: the pitch error is
+    w (alpha_tgt - alpha_hat) + (1 - w) (theta_f - theta), and the rate feed-forward holds the target's rate
+    w dgamma/dt + dw/dt ((alpha_tgt - alpha_hat) - (theta_f - theta)) (checked frame by frame against the formula
+    with the weight of blend_weight_s; synthetic estimates: attitude, alpha and gamma given)."""
+    cfg = G.AtmosphericGuidanceConfig(h_rise_m=400 * FT, theta_f=87 * DEG, T_kick=8.0, shape="bucket",
+                                      alpha_1=5 * DEG, alpha_2=4 * DEG, qalpha_limit=2750 * PSF_DEG, t_end_s=40.0,
+                                      kick_blend_s=4.0)
+    g = G.AtmosphericGuidance(cfg)
+    g.reset(1, 0.0)
+    g.phase[:] = G.PHASE_STEER
+    g.state["t_kick0"] = 10.0                   # the kick ended at 18 s
+    ah = 2.0 * DEG
+    gam = lambda t: 84.5 * DEG - 0.002 * (t - 18.0)
+    for k in range(60):
+        t = 18.0 + 0.1 * k
+        th = gam(t) + ah                        # no wind: the air-relative path is the Earth-relative one
+        o = g.step(G.GuidanceInputs(t, np.array([1e3]), np.array([th]), np.array([ah]), np.array([2e3]),
+                                    np.zeros(1), np.array([gam(t)])))
+        w, wd, wdd = G.blend_weight_s(t - 18.0, 4.0)
+        e_a, e_h = 5 * DEG - ah, 87 * DEG - th
+        assert o.e_pitch[0] == pytest.approx(w * e_a + (1 - w) * e_h, abs=1e-12)
+        if k > 0:
+            assert o.w_ff[0] == pytest.approx(w * -0.002 + wd * (e_a - e_h), abs=1e-9)
+        assert g._cmd["a_ff"][0] == pytest.approx(2 * wd * -0.002 + wdd * (e_a - e_h) if k > 0 else 0.0, abs=1e-9)
+    assert w == 1.0
 
 
 def test_accel_mode_gain_and_rate_feed_forward():

@@ -67,33 +67,41 @@ class AttitudeGains:
 # ----------------------------------------------------------------------------------------------------------------
 CTRL_PARAMS = np.dtype([("K_N", "f8", (3,)), ("K_P", "f8", (3,)), ("K_I", "f8", (3,)), ("w_max", "f8", (3,)),
                         ("pt_t0", "f8"), ("pt_ramp", "f8"), ("pt_g", "i8"), ("pt_dpost", "f8"),
-                        ("p4_thrust", "b1"), ("az", "f8"), ("u_rate", "f8"), ("u_acc", "f8")], align=True)
+                        ("p4_thrust", "b1"), ("az", "f8"), ("u_rate", "f8"), ("u_acc", "f8"), ("ma_ff", "f8"),
+                        ("ma_tau", "f8")], align=True)
 """Control parameters: gains per axis (roll, pitch, yaw), separation pre-trim (start [s], ramp [s], fixed group,
 post-separation deflection [rad]; start +inf: none), phase-4 pointing of the trimmed thrust axis (else body x),
 launch azimuth [rad] (the heading the attitude loop holds in phases 1-3); phase-4 engagement
 (``blend_direction_s``): limit of the turn rate of the commanded thrust direction [rad/s] and of its angular
-acceleration [rad/s^2] (inf: none)."""
+acceleration [rad/s^2] (inf: none); the aerodynamic-moment feed-forward of the pitch trim (``aero_trim_s``): its
+fraction (0: none) and the time constant of its low-pass [s]."""
 
 CTRL_STATE = np.dtype([("integ", "f8", (3,)), ("u_cmd", "f8", (3,)), ("u_valid", "b1"), ("u_w", "f8"),
                        ("yr", "f8"), ("yr_w", "f8"), ("k_roll", "f8"), ("bz_x", "f8"), ("bl_x", "f8"),
-                       ("bz_on", "b1")],
+                       ("bz_on", "b1"), ("ma_x", "f8")],
                       align=True)
 """PI integrators (roll, pitch, yaw) [rad s]; the rate-limited phase-4 thrust direction flown (ECI unit
 vector), set, its turn rate [rad/s]; the yaw offset of the sideslip relief flown [rad] and its rate [rad/s]
 (``yaw_relief_s``); the roll scale of the last allocation (``roll_scale_s``; 1: roll not given up); the
 low-passed sideslip of the azimuth-hold attitude and of its limit [rad] (the states of their band-limited rates,
-``yaw_relief_step_s``) and whether they are set."""
+``yaw_relief_step_s``) and whether they are set; the low-passed estimated aerodynamic pitch moment [N m]
+(``aero_trim_s``)."""
 
 
 def control_params(gains: "AttitudeGains", azimuth_rad: float, pretrim: tuple = (), p4_thrust: bool = True,
-                   u_rate_rad_s: float = 3.0 * math.pi / 180, u_acc_rad_s2: float = 2.0 * math.pi / 180
-                   ) -> np.ndarray:
+                   u_rate_rad_s: float = 3.0 * math.pi / 180, u_acc_rad_s2: float = 2.0 * math.pi / 180,
+                   aero_ff: float = 1.0, aero_ff_tau_s: float = 0.1) -> np.ndarray:
     """(1,) CTRL_PARAMS record. Arguments: gains the AttitudeGains; azimuth_rad the launch azimuth [rad]; pretrim
     () or the separation pre-trim (t_start_s, ramp_s, g_fix, delta_post_rad) of
     gnc.fsw.atmospheric_phases.separation_pretrim; p4_thrust: in phase 4 the trimmed thrust axis (True) or the body x axis
     (False) is turned onto the guidance direction; u_rate_rad_s, u_acc_rad_s2: turn-rate [rad/s] and
-    angular-acceleration [rad/s^2] limits of the phase-4 direction flown (``blend_direction_s``; inf: none)."""
+    angular-acceleration [rad/s^2] limits of the phase-4 direction flown (``blend_direction_s``; inf: none);
+    aero_ff the fraction of the estimated aerodynamic pitch moment fed forward into the pitch trim in phases 1-3
+    (``aero_trim_s``; 0: the trim nulls the thrust moment only), aero_ff_tau_s its low-pass time constant [s]."""
+    check_range("aero_ff", aero_ff, 0.0, 1.0)
+    check_range("aero_ff_tau_s", aero_ff_tau_s, 0.0, 10.0)
     p = np.zeros(1, CTRL_PARAMS)
+    p["ma_ff"], p["ma_tau"] = aero_ff, aero_ff_tau_s
     p["u_rate"], p["u_acc"] = u_rate_rad_s, u_acc_rad_s2
     p["az"] = azimuth_rad
     p["K_N"], p["K_P"], p["K_I"], p["w_max"] = gains.K_N, gains.K_P, gains.K_I, gains.w_max
@@ -480,17 +488,17 @@ def attitude_errors_w(nav, onb, cmd, az, p4_thrust, K):
 
 @njit(**JIT)
 def control_law(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0, J1, J2, wh, delta_out, dy_,
-                gr_, w_ff_yaw=0.0, Jxz=0.0):
+                gr_, w_ff_yaw=0.0, Jxz=0.0, M_ff=0.0):
     """``control_law_w`` with its own scratch: p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0,
-    J1, J2, wh, delta_out, dy_, gr_, w_ff_yaw, Jxz as there (delta_out written); returns ``(delta_trim, b_y,
+    J1, J2, wh, delta_out, dy_, gr_, w_ff_yaw, Jxz, M_ff as there (delta_out written); returns ``(delta_trim, b_y,
     commanded pitch acceleration, pitch saturated)``."""
     return control_law_w(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0, J1, J2, wh, delta_out,
-                         dy_, gr_, np.empty(36), np.empty((4, max(G, 1), 2)), w_ff_yaw, Jxz)
+                         dy_, gr_, np.empty(36), np.empty((4, max(G, 1), 2)), w_ff_yaw, Jxz, M_ff)
 
 
 @njit(**JIT)
 def control_law_w(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0, J1, J2, wh, delta_out, dy_,
-                  gr_, w, g2, w_ff_yaw=0.0, Jxz=0.0):
+                  gr_, w, g2, w_ff_yaw=0.0, Jxz=0.0, M_ff=0.0, a_ff=0.0):
     """PI attitude loop and rate loop scheduled on K_v (``b_y/J_yy``), trim of the asymmetric thrust, control
     allocation to the G thrust lines (actuators: one per engine, or a lumped group), separation pre-trim (from
     ``p.pt_t0``), gimbal limits (G,) [rad] and anti-windup, for body errors e [rad] and pitch feed-forward w_ff
@@ -517,14 +525,18 @@ def control_law_w(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, 
     holds the lines of group p.pt_g); w (>= 36) and g2 (4, >= G, 2) scratch (the allocation's, and the base
     command, roll part, pitch angle and running flag of each line), so that the block does not allocate;
     w_ff_yaw the yaw-rate feed-forward [rad/s] (the sideslip relief's turn); Jxz the product of inertia [kg m^2]
-    (0: principal body axes).
+    (0: principal body axes); M_ff the pitch moment [N m] the common deflection also balances (the aerodynamic
+    moment feed-forward, ``aero_trim_s``; 0: none): the pitch command is ``delta_trim + (J_yy wdot_y - M_ff)/b_y``;
+    a_ff [rad/s^2] the commanded pitch acceleration fed forward (the kick's and the blends', ``cmd.a_ff``):
+    ``wdot_y = K_N (w_c - w_hat) + a_ff``, so the rate loop does not lag a changing rate by wdot/K_N.
     """
     d_trim, b_y = pitch_trim_s(T, dxg, dzg, cant, G)
     wdc0, ii0 = pi_rate_s(e0, 0.0, s.integ[0], wh[0], p.K_P[0], p.K_I[0], p.K_N[0], dt, p.w_max[0])
     wdc1, ii1 = pi_rate_s(e1, w_ff, s.integ[1], wh[1], p.K_P[1], p.K_I[1], p.K_N[1], dt, p.w_max[1])
+    wdc1 += a_ff
     wdc2, ii2 = pi_rate_s(e2_, w_ff_yaw, s.integ[2], wh[2], p.K_P[2], p.K_I[2], p.K_N[2], dt, p.w_max[2])
     by = b_y if abs(b_y) > 1.0 else 1.0
-    dp = d_trim + J1 * wdc1 / by
+    dp = d_trim + (J1 * wdc1 - M_ff) / by
     # separation pre-trim: group gf ramped to its post-separation trim, the others take the moment
     pre = False
     gf = p.pt_g
@@ -537,7 +549,7 @@ def control_law_w(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, 
     if pre:
         frac = _clip((ts - p.pt_t0) / p.pt_ramp, 0.0, 1.0)
         d_fix = d_trim + frac * (p.pt_dpost - d_trim)
-        d_oth = pitch_with_fixed_group_s(T, dxg, dzg, cant, G, J1 * wdc1, gf, d_fix, gr_)
+        d_oth = pitch_with_fixed_group_s(T, dxg, dzg, cant, G, J1 * wdc1 - M_ff, gf, d_fix, gr_)
     # pitch: the common deflection (or the pre-trim pair); roll and yaw: the minimum-norm allocation of the
     # moments to every line's pitch and yaw deflections with no pitch moment (allocate_s), each axis apart so
     # that roll can be scaled back alone at a gimbal limit
@@ -581,6 +593,29 @@ def control_law_w(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, 
     s.integ[1] = s.integ[1] if (sat_p and _sign(e1) == _sign(wdc1)) else ii1
     s.integ[2] = s.integ[2] if (sat_y and _sign(e2_) == _sign(wdc2)) else ii2
     return d_trim, b_y, wdc1, sat_p
+
+
+@njit(**JIT)
+def aero_trim_s(p, s, dt, phase, M_aero_y):
+    """The aerodynamic pitch moment [N m] the pitch trim balances (feed-forward): ``p.ma_ff`` times the estimated
+    aerodynamic moment (``gnc.navigation.filters.estimate``: the sensed aerodynamic force at the onboard centre of
+    pressure) low-passed with ``p.ma_tau`` (ZOH, ``a = exp(-dt/tau)``), in phases 1-3 and before the separation
+    pre-trim starts; after that the input is zero and the feed-forward decays with the same filter.
+
+    Why: the trim nulls the thrust moment only, so the PI integrator carries the aerodynamic moment of the
+    unstable vehicle; against its ramp (dM_a/dt = 0.75-1.7e6 N m/s at 22-36 s on the A.L.S.) the loop follows
+    with the steady error (dM_a/dt) / (J_yy K_N K_I), 0.12-0.15 deg of angle of attack. Fed forward, the
+    integrator carries only the filter's lag ``tau dM_a/dt``, a constant on a ramp: no steady error.
+
+    Arguments: p the CTRL_PARAMS record (ma_ff, ma_tau, pt_t0); s this run's CTRL_STATE record (ma_x), updated;
+    dt the frame [s]; phase the guidance phase (1-4); M_aero_y the estimated aerodynamic pitch moment [N m].
+    Returns the moment fed forward [N m]."""
+    if p.ma_ff <= 0.0:
+        return 0.0
+    u = M_aero_y if (phase <= 3.0 and math.isfinite(M_aero_y)) else 0.0
+    a = math.exp(-dt / p.ma_tau) if p.ma_tau > 0 else 0.0
+    s.ma_x = a * s.ma_x + (1.0 - a) * u
+    return p.ma_ff * s.ma_x
 
 
 @njit(**JIT)
@@ -651,9 +686,13 @@ def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
     # the sideslip relief: a yaw offset on the azimuth-hold yaw error, its rate fed forward to the yaw rate loop
     yr, w_ff_yaw = yaw_relief_step_s(s, cmd, e2_, dt)
     e2_ += yr
+    # the aerodynamic pitch moment fed forward into the trim, before the separation pre-trim (its own pair of
+    # deflections takes over there)
+    M_ff = aero_trim_s(p, s, dt, cmd.phase if ts < p.pt_t0 else 4.0, est.M_aero[1])
     d_trim, _b, _w, sat_p = control_law_w(p, s, tab.acts[:, 5], ts, dt, e0, e1, e2_, cmd.w_ff, onb.thrust, onb.dx,
                                           onb.dz, onb.cant, onb.n_act, onb.J[0], onb.J[1], onb.J[2], est.w_hat,
-                                          delta_out, onb.dy, onb.act_g, w, g2, w_ff_yaw, onb.Jxz)
+                                          delta_out, onb.dy, onb.act_g, w, g2, w_ff_yaw, onb.Jxz, M_ff,
+                                          cmd.a_ff if not cmd.steer_dir else 0.0)
     return d_trim, sat_p
 
 

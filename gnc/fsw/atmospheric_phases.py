@@ -194,7 +194,7 @@ class AscentFlightSoftware:
                                onboard_params(self.model, self.attitude_reference == "thrust"),
                                air_params(e.q_min_airdata_pa, e.staging_hold_s),
                                F.estimator_params(self.c_rate, self.c_alpha, self.c_dir, self.c_wind, self.az),
-                               guidance_params(self.guidance),
+                               self._guidance_params(self.guidance),
                                control_params(self.gains, self.az, self.separation_pretrim,
                                               self.phase4_pointing == "thrust"))
         self._up = np.ascontiguousarray(np.asarray(self.block_params if len(self.block_params) else (0.0,), float))
@@ -218,7 +218,14 @@ class AscentFlightSoftware:
     def set_guidance(self, cfg: AtmosphericGuidanceConfig) -> None:
         """Fly another configuration from the next frame (state kept: phase, filters, integrators)."""
         self.guidance = cfg
-        self._P.guid[:] = guidance_params(cfg)
+        self._P.guid[:] = self._guidance_params(cfg)
+
+    def _guidance_params(self, cfg: AtmosphericGuidanceConfig) -> np.ndarray:
+        """The guidance record of cfg with the ramp lag of this flight software's angle-of-attack filter
+        (``GUID_PARAMS.alpha_lag``, taken back from the estimate by the alpha shapes' steering)."""
+        p = guidance_params(cfg)
+        p["alpha_lag"] = F.ramp_lag_s(self.c_alpha)
+        return p
 
     def set_run_qalpha_limit(self, run: int, qa: float) -> None:
         """Fly the Q-alpha limit qa [Pa rad] in run ``run`` only from the next frame (an in-flight re-plan of one

@@ -71,6 +71,7 @@ EST = _dt([
     ("e_acc", "f8"),                            # pitch (body y) error towards the stored profile [rad]
     ("gamma", "f8"),                            # Earth-relative flight-path angle in the launch plane [rad]
     ("theta_T", "f8"),                          # pitch attitude of the trimmed thrust axis (theta - eps_T) [rad]
+    ("M_aero", "f8", (3,)),                     # estimated aerodynamic moment about the centre of mass, body [N m]
 ])
 """Estimates (block ``estimators``)."""
 
@@ -79,6 +80,7 @@ CMD = _dt([
     ("theta_cmd", "f8"),                        # commanded pitch attitude of the thrust axis [rad]
     ("e_pitch", "f8"),                          # pitch error handed to the attitude loop [rad]
     ("w_ff", "f8"),                             # pitch-rate feed-forward [rad/s]
+    ("a_ff", "f8"),                             # pitch angular-acceleration feed-forward [rad/s^2]
     ("alpha_lim", "f8"), ("load_relief", "b1"),
     ("steer_dir", "b1"),                        # True: point the thrust along u_I (phase 4), else attitude
     ("u_I", "f8", (3,)),                        # commanded thrust direction, ECI unit vector

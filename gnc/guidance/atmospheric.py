@@ -58,17 +58,23 @@ GUID_PARAMS = np.dtype([
     ("sep_t0", "f8"), ("sep_t1", "f8"), ("alpha_sep", "f8"), ("ff_tau", "f8"),
     ("lr_e1", "f8"), ("lr_e2", "f8"), ("lr_qa_ceil", "f8"), ("lr_lat", "f8"),
     ("lr_lat_qa", "f8"), ("lr_yr_rate", "f8"), ("lr_yr_acc", "f8"), ("lr_yr_max", "f8"),
-    ("lr_yr_lead", "f8"), ("lr_yr_tau", "f8"), ("lr_lat_k", "f8")], align=True)
-"""Parameters of the phase 1-3 guidance blocks (``AtmosphericGuidanceConfig`` in SI, see ``guidance_params``)."""
+    ("lr_yr_lead", "f8"), ("lr_yr_tau", "f8"), ("lr_lat_k", "f8"), ("kick_blend", "f8"), ("sep_blend", "f8"),
+    ("alpha_lag", "f8")],
+    align=True)
+"""Parameters of the phase 1-3 guidance blocks (``AtmosphericGuidanceConfig`` in SI, see ``guidance_params``;
+``alpha_lag`` [s], the ramp lag of the flight software's angle-of-attack filter, is set by the flight software that
+owns the filter, ``gnc.fsw.atmospheric_phases``; 0 here)."""
 
 GUID_STATE = np.dtype([
     ("phase", "f8"), ("t_kick0", "f8"), ("lim_started", "b1"), ("lr_active", "b1"), ("q_max", "f8"),
     ("theta_hold", "f8"), ("gam_prev", "f8"), ("alim_x", "f8"), ("t_prev", "f8"), ("qa_run", "f8"),
-    ("lr_w", "f8")], align=True)
+    ("lr_w", "f8"), ("gw_x", "f8")], align=True)
 """State of the guidance blocks (phase, kick start, bucket latch, load-relief flag, max Q_hat, held attitude,
 flight-path angle / low-passed alpha_lim / time of the previous frame for the rate feed-forward; ``qa_run`` this
 run's own Q-alpha limit [Pa rad] when > 0 (set by an in-flight re-plan, ``gnc.planning.replan``; 0: the
-configuration's), ``lr_w`` the weight of the primary mode in the bounded load relief of the last frame)."""
+configuration's), ``lr_w`` the weight of the primary mode in the bounded load relief of the last frame, ``gw_x``
+the low-passed difference of the air-relative and the Earth-relative flight-path angles [rad], the state of its
+band-limited rate (the alpha shapes' rate feed-forward))."""
 
 SHAPES = {"accel": 0, "bucket": 1, "new_alpha": 2}
 
@@ -108,6 +114,47 @@ def kick_accel_s(t_rel, T_kick, theta0, theta_f):
         w = 2.0 * math.pi / T_kick
         return (theta_f - theta0) / T_kick * w * math.sin(w * t_rel)
     return 0.0
+
+
+@njit(**JIT)
+def blend_weight_s(t_rel, T_blend):
+    """Weight ``w``, its rate ``dw/dt`` [1/s] and acceleration [1/s^2] of a smooth blend that starts ``t_rel`` [s] ago and lasts
+    ``T_blend`` [s]: the kick's shape (eq. 3.21 with theta from 0 to 1), ``w = u - sin(2 pi u)/(2 pi)``,
+    ``u = t_rel/T_blend`` clipped to [0, 1]; w and its first two derivatives are continuous, the rate and the
+    acceleration are zero at both ends (peak rate 2/T_blend, peak acceleration 2 pi/T_blend^2). T_blend <= 0:
+    no blend (w = 1: the blend's start is the switch itself, whatever the rounding of t_rel). The one law of the guidance's blended commands (the kick end and the
+    separation cap, ``steer_with_load_relief``) and of the predictive model that flies them
+    (``gnc.planning.predictive``)."""
+    if T_blend <= 0.0:
+        return 1.0, 0.0, 0.0
+    if t_rel <= 0.0:
+        return 0.0, 0.0, 0.0
+    if t_rel >= T_blend:
+        return 1.0, 0.0, 0.0
+    return (kick_attitude_s(t_rel, T_blend, 0.0, 1.0), kick_rate_s(t_rel, T_blend, 0.0, 1.0),
+            kick_accel_s(t_rel, T_blend, 0.0, 1.0))
+
+
+@njit(**JIT)
+def separation_weight_s(ts, sep_t0, sep_t1, T_blend):
+    """Weight [-], its rate [1/s] and acceleration [1/s^2] of the separation cap at time ``ts`` [s]: the blend
+    (``blend_weight_s``) from ``sep_t0 - T_blend`` to 1 at the window's start ``sep_t0``, 1 until its end
+    ``sep_t1``, 0 outside (a window that is not set has sep_t0 = inf)."""
+    if ts < sep_t0 - T_blend or ts > sep_t1:
+        return 0.0, 0.0, 0.0
+    return blend_weight_s(ts - (sep_t0 - T_blend), T_blend)
+
+
+@njit(**JIT)
+def separation_cap_s(alpha_tgt, alpha_sep, w):
+    """The angle of attack [rad] commanded with the separation cap blended in: ``alpha_tgt + w (clip(alpha_tgt,
+    +-alpha_sep) - alpha_tgt)`` (w = 1: the cap |alpha| <= alpha_sep itself). The command is blended, not the
+    limit: a limit descending through the command would switch at a time that moves with the trajectory (a kink
+    the predictive model's objective would see as integer-step quantisation).
+
+    Arguments: alpha_tgt the target after the load relief [rad]; alpha_sep the cap [rad]; w the weight
+    (``separation_weight_s``)."""
+    return alpha_tgt + w * (_clip(alpha_tgt, -alpha_sep, alpha_sep) - alpha_tgt)
 
 
 @njit(**JIT)
@@ -310,6 +357,7 @@ def rise_and_kick(p, s, ts, nav, est, up, ux, cmd):
     else:
         cmd.theta_cmd = est.theta_T
     cmd.w_ff = kick_rate_s(tk, p.T_kick, p.th0, p.thf) if ph == 2.0 else 0.0
+    cmd.a_ff = kick_accel_s(tk, p.T_kick, p.th0, p.thf) if ph == 2.0 else 0.0
     cmd.e_pitch = cmd.theta_cmd - est.theta_T
 
 
@@ -331,22 +379,47 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
     """
     steer = s.phase == 3.0
     alpha_hat = est.alpha_hat
+    # the alpha shapes hold alpha about the air-relative path, whose rate differs from the Earth-relative one by
+    # the rate of the wind's angle alpha_w (a headwind shear: ~0.1 deg/s at 20-30 s on the A.L.S.): r_w, the
+    # band-limited rate of gamma_air - gamma = -alpha_w (filtered like alpha_lim's: the wind estimate is noisy), is
+    # fed forward, and the estimate's own lag behind that ramp (the alpha filter's ramp lag ``alpha_lag``,
+    # gnc.navigation.filters.ramp_lag_s: 0.75 s) is taken back, alpha_hat - alpha_lag r_w; without them the
+    # loop followed the shear 0.08 deg late on an estimate 0.075 deg low, and the 6DOF flew 0.15 deg more alpha
+    # than the command its design predicted
+    r_w = 0.0
+    dtg = ts - s.t_prev if s.t_prev == s.t_prev else 0.0
+    if p.shape != 0:
+        gw = nav.theta - alpha_hat - est.gamma
+        if s.gw_x == s.gw_x and dtg > 0:
+            r_w, s.gw_x = alpha_limit_rate_s(s.gw_x, gw, dtg, p.ff_tau)
+        else:
+            s.gw_x = gw
+        alpha_hat = alpha_hat - p.alpha_lag * r_w
     q_hat = est.q_hat
     e_steer = est.e_acc if p.shape == 0 else 0.0
     w = relief_weight_s(e_steer, p.lr_e1, p.lr_e2)
     qa = s.qa_run if s.qa_run > 0 else p.qalpha_limit
     a_lim = alpha_limit_s(qa + w * max(p.lr_qa_ceil - qa, 0.0), q_hat, p.alpha_max)
+    a_lim_r = a_lim
     s.lr_w = w
     # the load limit of the sideslip relief: Q-alpha over Q without the alpha_max cap (a cap on the pitch
     # angle, not a load) and without the separation cap below (for the pitch moment only)
     a_lim_q = p.lr_lat_k * max(qa + w * max(p.lr_qa_ceil - qa, 0.0), p.lr_lat_qa) / max(q_hat, 1e-9)
-    if p.sep_t0 <= ts <= p.sep_t1:
-        a_lim = min(a_lim, p.alpha_sep)
     if p.shape == 0:
         e_prim = p.accel_gain * est.e_acc
     else:
         e_prim = alpha_primary_s(p.shape, p.alpha1, p.alpha2, a_lim, s.lim_started, q_hat < s.q_max) - alpha_hat
-    e_lr, clip = load_relief_s(alpha_hat, e_prim, a_lim)
+    e_lr, clip_r = load_relief_s(alpha_hat, e_prim, a_lim)
+    # the separation cap |alpha| <= alpha_sep, blended in over sep_blend before the window (separation_cap_s)
+    w_s, wd_s, wdd_s = separation_weight_s(ts, p.sep_t0, p.sep_t1, p.sep_blend)
+    tgt = alpha_hat + e_lr
+    capped = _clip(tgt, -p.alpha_sep, p.alpha_sep)
+    clip_s = w_s > 0.0 and capped != tgt
+    if w_s > 0.0:
+        e_lr = separation_cap_s(tgt, p.alpha_sep, w_s) - alpha_hat
+        if w_s >= 1.0:
+            a_lim = min(a_lim, p.alpha_sep)
+    clip = clip_r or clip_s
     if p.lr_lat > 0:
         b_hat = sideslip_s(nav.C_BN, nav.v_N, est.wind)
         b_lim = sideslip_limit_s(alpha_hat + e_lr, a_lim_q)
@@ -365,20 +438,39 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
         s.lim_started = True
     lr_prev = s.lr_active
     s.lr_active = active
+    # the kick end blended (alpha shapes): the attitude error moves from holding the kick's end attitude theta_f
+    # to the angle-of-attack law over kick_blend (blend_weight_s): target attitude w (gamma_air + alpha_tgt) +
+    # (1 - w) theta_f, so the loop never sees the step alpha_tgt - (theta_f - gamma_air) at once
+    w_k, wd_k, wdd_k = 1.0, 0.0, 0.0
+    e_hold = 0.0
+    if p.shape != 0 and s.t_kick0 == s.t_kick0:
+        w_k, wd_k, wdd_k = blend_weight_s(ts - (s.t_kick0 + p.T_kick), p.kick_blend)
+        e_hold = p.thf - est.theta_T
     if steer:
-        cmd.e_pitch = e_lr
+        cmd.e_pitch = w_k * e_lr + (1.0 - w_k) * e_hold
     gam = est.gamma
-    dtg = ts - s.t_prev if s.t_prev == s.t_prev else 0.0
     if s.gam_prev == s.gam_prev and dtg > 0:
-        ff = (gam - s.gam_prev) / dtg
-        rate, xn = alpha_limit_rate_s(s.alim_x, a_lim, dtg, p.ff_tau)
-        if active and lr_prev:
-            ff += _sign(alpha_hat) * rate
+        # feed-forward: the rate of the target attitude, d(gamma)/dt + the rate of the target angle of attack
+        # (the band-limited rate of alpha_lim while the relief holds it; the separation cap's blend), weighted by
+        # the kick-end blend, plus the blend's own rate times the difference of the two attitudes it blends
+        # (and the acceleration: the blends' second derivatives, the rate loop's lag wdot/K_N is not left to
+        # the attitude error, ``gnc.control.attitude.control_law_w``)
+        ff_a = 0.0
+        acc_a = 0.0
+        rate, xn = alpha_limit_rate_s(s.alim_x, a_lim_r, dtg, p.ff_tau)
+        if clip_r and lr_prev:
+            ff_a = _sign(alpha_hat) * rate
+        if clip_s:
+            ff_a = (1.0 - w_s) * ff_a + wd_s * (capped - tgt)
+            acc_a = wdd_s * (capped - tgt)
+        gd = (gam - s.gam_prev) / dtg + r_w
+        ff = w_k * (gd + ff_a) + wd_k * (e_lr - e_hold)
         if steer:
             cmd.w_ff = ff
+            cmd.a_ff = w_k * acc_a + 2.0 * wd_k * (gd + ff_a) + wdd_k * (e_lr - e_hold)
         s.alim_x = xn
     else:
-        s.alim_x = a_lim
+        s.alim_x = a_lim_r
     s.t_prev = ts
     s.gam_prev = gam
     cmd.alpha_lim = a_lim
@@ -417,7 +509,7 @@ def guidance_params(c: "AtmosphericGuidanceConfig") -> np.ndarray:
                 lr_lat_qa=c.relief_sideslip_qalpha, lr_yr_rate=c.relief_yaw_rate_rad_s,
                 lr_yr_acc=c.relief_yaw_acc_rad_s2, lr_yr_max=c.relief_yaw_max_rad,
                 lr_yr_lead=c.relief_yaw_lead_s, lr_yr_tau=c.relief_yaw_rate_tau_s,
-                lr_lat_k=c.relief_sideslip_fraction)
+                lr_lat_k=c.relief_sideslip_fraction, kick_blend=c.kick_blend_s, sep_blend=c.sep_blend_s)
     for k, v in vals.items():
         p[k] = v
     return p
@@ -427,7 +519,7 @@ def guidance_state(n: int) -> np.ndarray:
     """(n,) GUID_STATE records at lift-off (phase 1)."""
     s = np.zeros(n, GUID_STATE)
     s["phase"] = 1.0
-    for k in ("t_kick0", "theta_hold", "gam_prev", "t_prev"):
+    for k in ("t_kick0", "theta_hold", "gam_prev", "t_prev", "gw_x"):
         s[k] = np.nan
     return s
 
@@ -555,6 +647,13 @@ class AtmosphericGuidanceConfig:
     5-8 m/s per s cross-wind shears the offset, starting only at the limit, overshot by 1.5-2 deg).
     relief_sideslip_fraction: the total-angle limit of the sideslip relief as a fraction of the pitch relief's
     (1: the same limit; 0.9 was measured and rejected, README Monte Carlo).
+    kick_blend_s [s]: the alpha shapes ('bucket', 'new_alpha') enter phase 3 blended (``blend_weight_s``) from
+    holding the kick's end attitude theta_f to the angle-of-attack law over this time (0: at once, the step
+    alpha_1 - (theta_f - gamma_air) that the PI loop overshot by 0.6 deg on the A.L.S.). sep_blend_s [s]: the
+    separation cap is blended in (``separation_cap_s``) over this time before ``sep_window_s`` starts (0: the
+    step at the window's start, a 14 deg step of the alpha_2 = 15 deg design flown at the loop's rate limit with
+    a 4.6 deg overshoot). The predictive model flies the same blends (``gnc.planning.predictive``,
+    ``runs.commands.design.build_model`` passes these values).
     """
 
     h_rise_m: float = 400.0 * K.FT
@@ -583,6 +682,8 @@ class AtmosphericGuidanceConfig:
     relief_yaw_max_rad: float = 15.0 * K.DEG
     relief_yaw_lead_s: float = 1.5
     relief_yaw_rate_tau_s: float = 0.5
+    kick_blend_s: float = 4.0
+    sep_blend_s: float = 10.0
 
     def __post_init__(self):
         check_range("guidance.h_rise_m", self.h_rise_m, 0.0, 5000.0)
@@ -609,6 +710,8 @@ class AtmosphericGuidanceConfig:
         check_range("guidance.relief_yaw_max_rad", self.relief_yaw_max_rad, 0.0, math.pi / 2, lo_open=True)
         check_range("guidance.relief_yaw_lead_s", self.relief_yaw_lead_s, 0.0, 10.0)
         check_range("guidance.relief_yaw_rate_tau_s", self.relief_yaw_rate_tau_s, 0.0, 10.0)
+        check_range("guidance.kick_blend_s", self.kick_blend_s, 0.0, 60.0)
+        check_range("guidance.sep_blend_s", self.sep_blend_s, 0.0, 60.0)
         rb = tuple(self.relief_steer_error_rad)
         if len(rb) != 2 or not (0.0 < rb[0] <= rb[1]) or (math.isinf(rb[0]) != math.isinf(rb[1])):
             raise InputError("guidance.relief_steer_error_rad", self.relief_steer_error_rad,
@@ -686,6 +789,7 @@ class AtmosphericGuidance:
     def step(self, g: GuidanceInputs) -> GuidanceOutput:
         n = self.n
         self._nav["h_rise"] = g.h_rise_m
+        self._nav["theta"] = g.theta
         e = self._est
         e["theta_T"] = g.theta
         e["alpha_hat"] = g.alpha_hat

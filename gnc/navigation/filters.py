@@ -595,6 +595,7 @@ def estimate(p, s, first, dt, accel_ref, pe, nav, onb, air, xcp, est):
     Max = -cgy * F[2] + cgz * F[1]
     May = -cgz * F[0] - (xcp - cgx) * F[2]
     Maz = (xcp - cgx) * F[1] + cgy * F[0]
+    est.M_aero[0], est.M_aero[1], est.M_aero[2] = Max, May, Maz
     if first:
         wd0 = wd1 = wd2 = 0.0
         wp0 = wp1 = wp2 = 0.0

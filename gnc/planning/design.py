@@ -46,9 +46,10 @@ DEFAULT_GRID = {"bucket": (np.array([81.0, 84.0, 87.0, 90.0]), np.arange(3.0, 22
 
 @dataclass(frozen=True)
 class DesignProblem:
-    """What is designed: shape, Q-alpha limit [Pa rad], kick duration [s] and alpha cap [rad] (bucket; the
-    limit of the flight software's guidance.alpha_max range, so that alpha_1 is not capped),
-    bounds (n,) [rad], optional start state for a partial-boost (in-flight) design.
+    """What is designed: shape, Q-alpha limit [Pa rad], kick duration [s] and alpha cap [rad] (bucket; None: the
+    flight software's own cap ``AtmosphericGuidanceConfig.alpha_max``, 15 deg, the one source: the 6DOF flies the
+    design with it, and the default upper bounds of alpha_1 and alpha_2 stop there, where the objective would
+    turn flat), bounds (n,) [rad], optional start state for a partial-boost (in-flight) design.
 
     t_kick_s: None (the thesis): solved for every parameter set so that the pitch-over ends at alpha_1
     (``gnc.planning.predictive.profile_rows`` with t_kick_s <= 0; ``t_kick_guess_s`` is the search's first guess);
@@ -77,7 +78,7 @@ class DesignProblem:
     qalpha_limit_Pa_rad: float = 2750.0 * DEG * 47.88025898033584
     t_kick_s: float | None = 8.0
     t_kick_guess_s: float = 30.0
-    alpha_max_rad: float = 30.0 * DEG
+    alpha_max_rad: float | None = None
     lower: np.ndarray | None = None
     upper: np.ndarray | None = None
     state: PlanarState | None = None
@@ -93,8 +94,14 @@ class DesignProblem:
         if self.t_kick_s is not None:
             check_range("t_kick_s", self.t_kick_s, 0.5, 60.0)
         check_range("t_kick_guess_s", self.t_kick_guess_s, 0.5, 60.0)
+        if self.alpha_max_rad is None:
+            from gnc.guidance.atmospheric import AtmosphericGuidanceConfig
+            object.__setattr__(self, "alpha_max_rad", AtmosphericGuidanceConfig().alpha_max)
         check_range("alpha_max_rad", self.alpha_max_rad, 0.0, 30 * DEG, lo_open=True)
         lo, hi = DEFAULT_BOUNDS[self.shape]
+        if self.shape == "bucket":
+            hi = hi.copy()
+            hi[1:] = np.minimum(hi[1:], self.alpha_max_rad)
         lo = lo if self.lower is None else np.asarray(self.lower, float).reshape(lo.shape)
         hi = hi if self.upper is None else np.asarray(self.upper, float).reshape(hi.shape)
         if np.any(lo > hi):

@@ -79,7 +79,7 @@ SHAPE_NEW_ALPHA = 1
 # configuration vector
 (C_MU, C_R, C_OMN, C_FLAT, C_HTOWER, C_TPEG, C_DT, C_DTL, C_RT, C_VT, C_GT, C_TMAX, C_PEGDT, C_THRREF,
  C_UPERP, C_EXOPT, C_P4PLANE, C_VFULL, C_LAT, C_AZ, C_INCL, C_J2, C_AEQ, C_GMAX, C_SEP0, C_SEP1, C_ASEP,
- C_INSEP) = range(28)
+ C_INSEP, C_KBL, C_SBL) = range(30)
 
 # recorded channels
 REC_NAMES = ("t_s", "downrange_m", "alt_m", "v_m_s", "gamma_rad", "theta_rad", "alpha_rad", "delta_rad",
@@ -281,17 +281,28 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
         # is the latch code here: 0 not limited yet, 1 limited, 2 limited and past maximum Q (the events are located
         # inside the step by the driver)
         alim = _ga.alpha_limit_s(pr[P_QALIM], qbar, pr[P_AMAX])
-        if cfg[C_INSEP] > 0.5:
-            # the flight software's cap around booster separation (gnc.guidance.atmospheric
-            # steer_with_load_relief: alpha_lim <= alpha_sep inside the separation window), before the primary law;
-            # the flag is set by the driver at step starts (the window's ends are step boundaries), so every RK4
-            # stage of a step sees the same law
-            alim = min(alim, cfg[C_ASEP])
         ac = _ga.alpha_primary_s(1 if pr[P_SHAPE] == SHAPE_BUCKET else 2, pr[P_ALPHA1], pr[P_ALPHA2], alim,
                                  lim_started >= 1, lim_started >= 2)
         ac = ac + _ga.load_relief_s(ac, 0.0, alim)[0]
+        if cfg[C_INSEP] > 0.5:
+            # the flight software's cap around booster separation, blended in before the window (gnc.guidance.
+            # atmospheric steer_with_load_relief: separation_weight_s, separation_cap_s); the flag is set by the
+            # driver at step starts (the blend's start, the window's start and end are step boundaries), the weight
+            # is a smooth function of the stage time inside
+            ws = _ga.separation_weight_s(t, cfg[C_SEP0], cfg[C_SEP1], cfg[C_SBL])[0]
+            ac = _ga.separation_cap_s(ac, cfg[C_ASEP], ws)
+            if ws >= 1.0:
+                alim = min(alim, cfg[C_ASEP])
         diag[13] = alim
         th_loc = gam_a + ac
+        # the kick end blended (the flight software's kick_blend): from holding the kick's end attitude theta_f
+        # (of the thrust resultant when phases 1-2 command it: body = theta_f + eps_T) to the alpha law
+        wk = _ga.blend_weight_s(t - (t_kick0 + pr[P_TKICK]), cfg[C_KBL])[0] if t_kick0 == t_kick0 else 1.0
+        if wk < 1.0:
+            th_h = pr[P_THETA_F]
+            if cfg[C_THRREF] > 0.5:
+                th_h += _thrust_offset(Tg, on, eg_f, _balance(Tg, on, eg_f, cx, cz, 0.0))
+            th_loc = wk * th_loc + (1.0 - wk) * th_h
     else:
         th_loc = 0.0        # set from the steering direction below
     # nozzle deflection balancing the commanded moment, aerodynamic moment included
@@ -795,8 +806,14 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                     dt = rem
                 # the separation window's alpha cap: on for the whole step when it starts inside the window; its
                 # start and end (known times) are step boundaries
-                cf[C_INSEP] = 1.0 if cf[C_SEP0] - 1e-9 <= t < cf[C_SEP1] - 1e-9 else 0.0
+                cf[C_INSEP] = 1.0 if cf[C_SEP0] - cf[C_SBL] - 1e-9 <= t < cf[C_SEP1] - 1e-9 else 0.0
+                rem = cf[C_SEP0] - cf[C_SBL] - t
+                if 1e-9 < rem < dt:
+                    dt = rem
                 rem = cf[C_SEP0] - t
+                if 1e-9 < rem < dt:
+                    dt = rem
+                rem = t_kick0 + pr[P_TKICK] + cf[C_KBL] - t       # end of the kick-end blend
                 if 1e-9 < rem < dt:
                     dt = rem
                 rem = cf[C_SEP1] - t
@@ -1396,6 +1413,10 @@ class PredictiveModel:
     sep_window_s, alpha_sep_rad: the flight software's cap of the phase-3 angle of attack around booster
                  separation (``AtmosphericGuidanceConfig.sep_window_s`` / ``alpha_sep``): |alpha| <= alpha_sep for
                  start <= t <= end; () none (the step is cut at the window's start, a known time)
+    kick_blend_s, sep_blend_s: the flight software's blends of the kick end and of the separation cap's entry
+                 [s] (``AtmosphericGuidanceConfig.kick_blend_s`` / ``sep_blend_s``; 0: the steps of the old law):
+                 phase 3 starts holding the kick's end attitude and moves to the alpha law with the weight
+                 ``gnc.guidance.atmospheric.blend_weight_s``; the cap is blended in over sep_blend_s before the window
     """
 
     def __init__(self, vehicle, *, earth, atmosphere, wind=None, site: LaunchSite, target: InsertionTarget,
@@ -1404,8 +1425,11 @@ class PredictiveModel:
                  peg_dt_s: float = 1.0, peg_settings=None, attitude_reference: str = "thrust",
                  exo_pointing: str = "thrust", phase4_plane: str = "pitch", radius_m: float | None = None,
                  inclination_rad: float | None = None, gamma_max_rad: float = 0.5 * math.pi,
-                 sep_window_s: tuple = (), alpha_sep_rad: float = 1.0 * math.pi / 180.0):
+                 sep_window_s: tuple = (), alpha_sep_rad: float = 1.0 * math.pi / 180.0,
+                 kick_blend_s: float = 0.0, sep_blend_s: float = 0.0):
         check_range("dt", dt, 0.01, 1.0)
+        self.kick_blend_s = check_range("kick_blend_s", kick_blend_s, 0.0, 60.0)
+        self.sep_blend_s = check_range("sep_blend_s", sep_blend_s, 0.0, 60.0)
         if sep_window_s:
             if len(sep_window_s) != 2 or not sep_window_s[0] < sep_window_s[1]:
                 raise InputError("sep_window_s", sep_window_s, "() or (start, end) [s] with start < end")
@@ -1477,7 +1501,7 @@ class PredictiveModel:
                               float(earth.a), float(gamma_max_rad),
                               self.sep_window_s[0] if self.sep_window_s else math.inf,
                               self.sep_window_s[1] if self.sep_window_s else -math.inf, self.alpha_sep_rad,
-                              0.0])
+                              0.0, self.kick_blend_s, self.sep_blend_s])
         from gnc.guidance.peg import PegSettings
         # a fixed number of predictor-corrector passes per update (tolerances 0): a tolerance-based stop would
         # make the steering, hence the on-orbit mass, jump between parameter sets that differ by a difference step

@@ -96,6 +96,9 @@ def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None
     from runs.wiring.ascent import separation_window
     model_kw.setdefault("sep_window_s", separation_window(separation_time(veh)))
     model_kw.setdefault("alpha_sep_rad", AtmosphericGuidanceConfig().alpha_sep)
+    # and its blended commands (the kick end, the separation cap's entry): the same durations
+    model_kw.setdefault("kick_blend_s", AtmosphericGuidanceConfig().kick_blend_s)
+    model_kw.setdefault("sep_blend_s", AtmosphericGuidanceConfig().sep_blend_s)
     return PredictiveModel(veh, earth=earth, atmosphere=US76(upper="1962"), wind=wind,
                            site=LaunchSite(mis.lat_rad, mis.azimuth_rad),
                            target=InsertionTarget(alt_target, mis.insertion_speed_m_s,

@@ -230,6 +230,7 @@ def build(setup: AscentSetup):
 def solve_kick(b, setup: AscentSetup) -> float:
     """Kick duration [s] that ends the pitch-over at alpha_1 (thesis p. 47), solved by the predictive model
     (``gnc.planning.predictive``, the same search the design makes) for the design wind and the design shape."""
+    from gnc.guidance.atmospheric import AtmosphericGuidanceConfig
     from gnc.planning.predictive import profile_rows
     from runs.commands.design import build_model
     m = build_model(b.vehicle, b.mission, b.design_scale, b.design_wind_name,
@@ -237,7 +238,8 @@ def solve_kick(b, setup: AscentSetup) -> float:
     sh = b.shape
     r = m.run(profile_rows(sh["theta_f_deg"] * DEG, sh["alpha1_deg"] * DEG, sh["alpha2_deg"] * DEG, b.qa_lim,
                            t_kick_s=-b.mission.kick_duration_s, shape=setup.design_shape_name,
-                           alpha_max_rad=30.0 * DEG))
+                           alpha_max_rad=setup.guidance_overrides.get(
+                               "alpha_max", AtmosphericGuidanceConfig().alpha_max)))
     return float(r.t_kick_s[0])
 
 
@@ -453,6 +455,8 @@ def fly_design(traj, wind_scale: float, vehicle: str = "als", mission: str = "al
     setup.alpha1_deg = cfg.alpha_1 / DEG
     setup.alpha2_deg = cfg.alpha_2 / DEG
     setup.qalpha_limit_psf_deg = cfg.qalpha_limit / PSF_DEG
+    # the cap the design flew (bucket: the flight software's own; new alpha: the designed alpha_max)
+    setup.guidance_overrides = dict(setup.guidance_overrides, alpha_max=cfg.alpha_max)
     out = fly(setup)
     note = (f"6DOF closed loop (runs.wiring.ascent.fly, steering={steering}): {out.summary['status']}; "
             f"reached orbit {out.summary['reached_orbit']}")
