@@ -153,7 +153,7 @@ def test_kick_end_blend_moves_from_the_held_attitude_to_the_alpha_law():
     with the weight of blend_weight_s; synthetic estimates: attitude, alpha and gamma given)."""
     cfg = G.AtmosphericGuidanceConfig(h_rise_m=400 * FT, theta_f=87 * DEG, T_kick=8.0, shape="bucket",
                                       alpha_1=5 * DEG, alpha_2=4 * DEG, qalpha_limit=2750 * PSF_DEG, t_end_s=40.0,
-                                      kick_blend_s=4.0)
+                                      kick_blend_s=4.0, tracking_ff=True)
     g = G.AtmosphericGuidance(cfg)
     g.reset(1, 0.0)
     g.phase[:] = G.PHASE_STEER

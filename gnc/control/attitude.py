@@ -90,7 +90,7 @@ low-passed sideslip of the azimuth-hold attitude and of its limit [rad] (the sta
 
 def control_params(gains: "AttitudeGains", azimuth_rad: float, pretrim: tuple = (), p4_thrust: bool = True,
                    u_rate_rad_s: float = 3.0 * math.pi / 180, u_acc_rad_s2: float = 2.0 * math.pi / 180,
-                   aero_ff: float = 1.0, aero_ff_tau_s: float = 0.1) -> np.ndarray:
+                   aero_ff: float = 0.0, aero_ff_tau_s: float = 0.1) -> np.ndarray:
     """(1,) CTRL_PARAMS record. Arguments: gains the AttitudeGains; azimuth_rad the launch azimuth [rad]; pretrim
     () or the separation pre-trim (t_start_s, ramp_s, g_fix, delta_post_rad) of
     gnc.fsw.atmospheric_phases.separation_pretrim; p4_thrust: in phase 4 the trimmed thrust axis (True) or the body x axis

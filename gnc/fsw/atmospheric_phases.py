@@ -196,7 +196,8 @@ class AscentFlightSoftware:
                                F.estimator_params(self.c_rate, self.c_alpha, self.c_dir, self.c_wind, self.az),
                                self._guidance_params(self.guidance),
                                control_params(self.gains, self.az, self.separation_pretrim,
-                                              self.phase4_pointing == "thrust"))
+                                              self.phase4_pointing == "thrust",
+                                              aero_ff=self.guidance.aero_moment_ff))
         self._up = np.ascontiguousarray(np.asarray(self.block_params if len(self.block_params) else (0.0,), float))
         if self.blocks or self.backend == "python":
             self._pre, self._post, self._frame = FK.make_frame(python=self.backend == "python", **self.blocks)

@@ -59,7 +59,7 @@ GUID_PARAMS = np.dtype([
     ("lr_e1", "f8"), ("lr_e2", "f8"), ("lr_qa_ceil", "f8"), ("lr_lat", "f8"),
     ("lr_lat_qa", "f8"), ("lr_yr_rate", "f8"), ("lr_yr_acc", "f8"), ("lr_yr_max", "f8"),
     ("lr_yr_lead", "f8"), ("lr_yr_tau", "f8"), ("lr_lat_k", "f8"), ("kick_blend", "f8"), ("sep_blend", "f8"),
-    ("alpha_lag", "f8")],
+    ("alpha_lag", "f8"), ("trk_ff", "f8")],
     align=True)
 """Parameters of the phase 1-3 guidance blocks (``AtmosphericGuidanceConfig`` in SI, see ``guidance_params``;
 ``alpha_lag`` [s], the ramp lag of the flight software's angle-of-attack filter, is set by the flight software that
@@ -357,7 +357,7 @@ def rise_and_kick(p, s, ts, nav, est, up, ux, cmd):
     else:
         cmd.theta_cmd = est.theta_T
     cmd.w_ff = kick_rate_s(tk, p.T_kick, p.th0, p.thf) if ph == 2.0 else 0.0
-    cmd.a_ff = kick_accel_s(tk, p.T_kick, p.th0, p.thf) if ph == 2.0 else 0.0
+    cmd.a_ff = p.trk_ff * kick_accel_s(tk, p.T_kick, p.th0, p.thf) if ph == 2.0 else 0.0
     cmd.e_pitch = cmd.theta_cmd - est.theta_T
 
 
@@ -388,7 +388,7 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
     # than the command its design predicted
     r_w = 0.0
     dtg = ts - s.t_prev if s.t_prev == s.t_prev else 0.0
-    if p.shape != 0:
+    if p.shape != 0 and p.trk_ff > 0:
         gw = nav.theta - alpha_hat - est.gamma
         if s.gw_x == s.gw_x and dtg > 0:
             r_w, s.gw_x = alpha_limit_rate_s(s.gw_x, gw, dtg, p.ff_tau)
@@ -457,20 +457,22 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
         # the attitude error, ``gnc.control.attitude.control_law_w``)
         ff_a = 0.0
         acc_a = 0.0
-        rate, xn = alpha_limit_rate_s(s.alim_x, a_lim_r, dtg, p.ff_tau)
-        if clip_r and lr_prev:
+        # (sep_blend = 0, the cap switched at the window's start: the rate of the capped limit, as before the blend)
+        a_f = a_lim if p.sep_blend <= 0 else a_lim_r
+        rate, xn = alpha_limit_rate_s(s.alim_x, a_f, dtg, p.ff_tau)
+        if (clip_r or (clip_s and p.sep_blend <= 0)) and lr_prev:
             ff_a = _sign(alpha_hat) * rate
-        if clip_s:
+        if clip_s and p.sep_blend > 0:
             ff_a = (1.0 - w_s) * ff_a + wd_s * (capped - tgt)
             acc_a = wdd_s * (capped - tgt)
         gd = (gam - s.gam_prev) / dtg + r_w
         ff = w_k * (gd + ff_a) + wd_k * (e_lr - e_hold)
         if steer:
             cmd.w_ff = ff
-            cmd.a_ff = w_k * acc_a + 2.0 * wd_k * (gd + ff_a) + wdd_k * (e_lr - e_hold)
+            cmd.a_ff = p.trk_ff * (w_k * acc_a + 2.0 * wd_k * (gd + ff_a) + wdd_k * (e_lr - e_hold))
         s.alim_x = xn
     else:
-        s.alim_x = a_lim_r
+        s.alim_x = a_lim if p.sep_blend <= 0 else a_lim_r
     s.t_prev = ts
     s.gam_prev = gam
     cmd.alpha_lim = a_lim
@@ -509,7 +511,8 @@ def guidance_params(c: "AtmosphericGuidanceConfig") -> np.ndarray:
                 lr_lat_qa=c.relief_sideslip_qalpha, lr_yr_rate=c.relief_yaw_rate_rad_s,
                 lr_yr_acc=c.relief_yaw_acc_rad_s2, lr_yr_max=c.relief_yaw_max_rad,
                 lr_yr_lead=c.relief_yaw_lead_s, lr_yr_tau=c.relief_yaw_rate_tau_s,
-                lr_lat_k=c.relief_sideslip_fraction, kick_blend=c.kick_blend_s, sep_blend=c.sep_blend_s)
+                lr_lat_k=c.relief_sideslip_fraction, kick_blend=c.kick_blend_s, sep_blend=c.sep_blend_s,
+                trk_ff=1.0 if c.tracking_ff else 0.0)
     for k, v in vals.items():
         p[k] = v
     return p
@@ -653,7 +656,12 @@ class AtmosphericGuidanceConfig:
     separation cap is blended in (``separation_cap_s``) over this time before ``sep_window_s`` starts (0: the
     step at the window's start, a 14 deg step of the alpha_2 = 15 deg design flown at the loop's rate limit with
     a 4.6 deg overshoot). The predictive model flies the same blends (``gnc.planning.predictive``,
-    ``runs.commands.design.build_model`` passes these values).
+    ``runs.commands.design.build_model`` passes these values). tracking_ff: the pitch loop's feed-forwards that
+    make the flight follow the command the predictive model flies perfectly: the commanded angular acceleration
+    (the kick's, the blends'; ``cmd.a_ff``), and for the alpha shapes the rate of the wind's angle and the alpha
+    filter's lag behind it (``steer_with_load_relief``); False: none of them. aero_moment_ff: fraction of the
+    estimated aerodynamic pitch moment the pitch trim balances in phases 1-3 (``gnc.control.attitude.aero_trim_s``;
+    0: the trim nulls the thrust moment only, the integrator carries the aerodynamic moment).
     """
 
     h_rise_m: float = 400.0 * K.FT
@@ -682,8 +690,10 @@ class AtmosphericGuidanceConfig:
     relief_yaw_max_rad: float = 15.0 * K.DEG
     relief_yaw_lead_s: float = 1.5
     relief_yaw_rate_tau_s: float = 0.5
-    kick_blend_s: float = 4.0
-    sep_blend_s: float = 10.0
+    kick_blend_s: float = 0.0
+    sep_blend_s: float = 0.0
+    tracking_ff: bool = False
+    aero_moment_ff: float = 0.0
 
     def __post_init__(self):
         check_range("guidance.h_rise_m", self.h_rise_m, 0.0, 5000.0)
@@ -712,10 +722,21 @@ class AtmosphericGuidanceConfig:
         check_range("guidance.relief_yaw_rate_tau_s", self.relief_yaw_rate_tau_s, 0.0, 10.0)
         check_range("guidance.kick_blend_s", self.kick_blend_s, 0.0, 60.0)
         check_range("guidance.sep_blend_s", self.sep_blend_s, 0.0, 60.0)
+        check_range("guidance.aero_moment_ff", self.aero_moment_ff, 0.0, 1.0)
         rb = tuple(self.relief_steer_error_rad)
         if len(rb) != 2 or not (0.0 < rb[0] <= rb[1]) or (math.isinf(rb[0]) != math.isinf(rb[1])):
             raise InputError("guidance.relief_steer_error_rad", self.relief_steer_error_rad,
                              "(e1, e2) [rad] with 0 < e1 <= e2, both finite (bounded relief) or both inf (unbounded)")
+
+
+TRACKING = dict(kick_blend_s=4.0, sep_blend_s=10.0, tracking_ff=True, aero_moment_ff=1.0)
+"""The tracking set of the flight software (issue 20): the blended kick end (4 s) and separation-cap entry (10 s),
+shared with the predictive model, the acceleration, wind-angle and alpha-lag feed-forwards and the
+aerodynamic-moment trim. Measured on ``flightsim design --wind-scale 0.6 --qalpha-limit 2750 --tracking`` (README,
+trajectory design): the 6DOF flying the design within 0.55 % of the prediction, against 1.12 % without. Not the
+default (``AtmosphericGuidanceConfig`` keeps every field at the old law): with it the stored profile of the
+mission's default shape comes out different and the thrust -2 % flight of that shape no longer reaches orbit
+(break-up at 147.5 s); the default shape has to be re-designed with it first."""
 
 
 @dataclass

@@ -39,7 +39,7 @@ def site_geocentric_radius(lat_rad: float, alt_m: float = 0.0) -> float:
 
 
 def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None, dt=1.0, earth_model="round",
-                peg_dt_s=None, t_peg_s=None, like_for_like=False, j2=True, reserve=None, **model_kw):
+                peg_dt_s=None, t_peg_s=None, like_for_like=False, j2=True, tracking=False, reserve=None, **model_kw):
     """PredictiveModel for a vehicle/mission from the data files. wind_scale None: the mission's design scale;
     t_peg_s / peg_dt_s None: the mission's (PEG engagement by ``Mission.peg_start_time`` at the nominal booster
     separation, the rule the 6DOF flies); model_kw go to PredictiveModel (e.g. phase4_plane, exo_pointing;
@@ -96,9 +96,12 @@ def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None
     from runs.wiring.ascent import separation_window
     model_kw.setdefault("sep_window_s", separation_window(separation_time(veh)))
     model_kw.setdefault("alpha_sep_rad", AtmosphericGuidanceConfig().alpha_sep)
-    # and its blended commands (the kick end, the separation cap's entry): the same durations
-    model_kw.setdefault("kick_blend_s", AtmosphericGuidanceConfig().kick_blend_s)
-    model_kw.setdefault("sep_blend_s", AtmosphericGuidanceConfig().sep_blend_s)
+    # and its blended commands (the kick end, the separation cap's entry): the same durations (tracking: the
+    # flight software's tracking set, gnc.guidance.atmospheric.TRACKING)
+    from gnc.guidance.atmospheric import TRACKING
+    gcfg = AtmosphericGuidanceConfig(**(TRACKING if tracking else {}))
+    model_kw.setdefault("kick_blend_s", gcfg.kick_blend_s)
+    model_kw.setdefault("sep_blend_s", gcfg.sep_blend_s)
     return PredictiveModel(veh, earth=earth, atmosphere=US76(upper="1962"), wind=wind,
                            site=LaunchSite(mis.lat_rad, mis.azimuth_rad),
                            target=InsertionTarget(alt_target, mis.insertion_speed_m_s,
@@ -133,15 +136,18 @@ def add_arguments(p):
     p.add_argument("--dt", type=float, default=1.0, help="predictive integration step [s], 0.1-1.0 (default 1)")
     p.add_argument("--earth-model", choices=("round", "flat"), default="round")
     p.add_argument("--no-sixdof", action="store_true", help="do not fly the design in the 6DOF")
+    p.add_argument("--tracking", action="store_true",
+                   help="design and fly with the flight software's tracking set (gnc.guidance.atmospheric.TRACKING: "
+                        "blended kick end and separation cap in the model and the 6DOF, feed-forwards in the 6DOF)")
     p.add_argument("--out", default="out/design", help="output directory")
 
 
-def fly_sixdof(traj, wind_scale, vehicle="als", mission="als"):
+def fly_sixdof(traj, wind_scale, vehicle="als", mission="als", tracking=False):
     """Fly a DesignedTrajectory in the 6DOF closed loop (``runs.wiring.ascent.fly_design``); returns (on_orbit_mass_kg or
-    None, note). Failures are recorded in the note, not raised."""
+    None, note). Failures are recorded in the note, not raised. tracking: with the flight software's tracking set."""
     from runs.wiring.ascent import fly_design
     try:
-        return fly_design(traj, wind_scale=wind_scale, vehicle=vehicle, mission=mission)
+        return fly_design(traj, wind_scale=wind_scale, vehicle=vehicle, mission=mission, tracking=tracking)
     except Exception as e:                           # recorded, not fatal
         return None, f"6DOF run failed: {type(e).__name__}: {e}"
 
@@ -169,8 +175,9 @@ def main(args) -> int:
     mis = load_mission(args.mission)
     qa = mis.q_alpha_limit_Pa_rad if args.qalpha_limit is None else args.qalpha_limit * PSF_DEG
     ws = mis.design_wind_scale if args.wind_scale is None else args.wind_scale
+    tracking = bool(getattr(args, "tracking", False))
     model = build_model(args.vehicle, mis, ws, args.wind_profile, dt=args.dt, earth_model=args.earth_model,
-                        like_for_like=True)
+                        like_for_like=True, tracking=tracking)
     kq = mis.design_q_end_thrust_scale if args.q_end_thrust_scale is None else args.q_end_thrust_scale
     q_end_max = mis.design_q_end_max_Pa if args.q_end_max is None else args.q_end_max * PSF
     if args.q_end_thrust_scale is not None and q_end_max is None:
@@ -196,7 +203,7 @@ def main(args) -> int:
     kept = np.array([not e.jettison_on_depletion for e in veh.elements])
     burnout = float(veh.mass_properties(np.zeros(len(veh.elements)), kept)[0])
     sixdof, note = (None, "skipped (--no-sixdof)") if args.no_sixdof else fly_sixdof(traj, ws, args.vehicle,
-                                                                                      args.mission)
+                                                                                      args.mission, tracking)
     summary = {
         "shape": args.shape,
         "qalpha_limit_psf_deg": qa / PSF_DEG,
@@ -232,6 +239,7 @@ def main(args) -> int:
         "predictive_model": {"like_for_like": True, "radius_m": model.radius_m,
                              "phase4_plane": model.phase4_plane, "peg_update_s": model.peg_dt_s},
         "wall_time_s": res.wall_time_s,
+        "tracking": tracking,
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     (out / "designed_trajectory.json").write_text(traj.to_json())
