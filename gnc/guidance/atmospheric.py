@@ -415,10 +415,12 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
     tgt = alpha_hat + e_lr
     capped = _clip(tgt, -p.alpha_sep, p.alpha_sep)
     clip_s = w_s > 0.0 and capped != tgt
-    if w_s > 0.0:
+    if w_s >= 1.0:
+        if clip_s:                      # the cap itself (as the limit min(alpha_lim, alpha_sep) of the old law)
+            e_lr = capped - alpha_hat
+        a_lim = min(a_lim, p.alpha_sep)
+    elif w_s > 0.0:
         e_lr = separation_cap_s(tgt, p.alpha_sep, w_s) - alpha_hat
-        if w_s >= 1.0:
-            a_lim = min(a_lim, p.alpha_sep)
     clip = clip_r or clip_s
     if p.lr_lat > 0:
         b_hat = sideslip_s(nav.C_BN, nav.v_N, est.wind)

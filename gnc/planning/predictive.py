@@ -289,10 +289,12 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
             # atmospheric steer_with_load_relief: separation_weight_s, separation_cap_s); the flag is set by the
             # driver at step starts (the blend's start, the window's start and end are step boundaries), the weight
             # is a smooth function of the stage time inside
-            ws = _ga.separation_weight_s(t, cfg[C_SEP0], cfg[C_SEP1], cfg[C_SBL])[0]
-            ac = _ga.separation_cap_s(ac, cfg[C_ASEP], ws)
-            if ws >= 1.0:
+            ws = 1.0 if cfg[C_SBL] <= 0.0 else _ga.separation_weight_s(t, cfg[C_SEP0], cfg[C_SEP1], cfg[C_SBL])[0]
+            if ws >= 1.0:               # the cap itself (without a blend: the whole window, as the flag says)
+                ac = min(max(ac, -cfg[C_ASEP]), cfg[C_ASEP])
                 alim = min(alim, cfg[C_ASEP])
+            else:
+                ac = _ga.separation_cap_s(ac, cfg[C_ASEP], ws)
         diag[13] = alim
         th_loc = gam_a + ac
         # the kick end blended (the flight software's kick_blend): from holding the kick's end attitude theta_f
