@@ -172,3 +172,20 @@ def test_bad_gains_refused():
         C.AttitudeGains(K_N=(1.0, 2.0))
     with pytest.raises(InputError):
         C.AttitudeGains(K_P=(1.0, -2.0, 1.0))
+
+
+def test_aero_trim_feed_forward_is_a_zoh_low_pass_of_the_estimated_moment():
+    """aero_trim_s: ma_ff times the ZOH low-pass (a = exp(-dt/tau)) of the estimated aerodynamic pitch moment in
+    phases 1-3 (after n frames of a constant M: M (1 - a^n)), decaying with the same filter once the phase is 4;
+    ma_ff = 0 (the default of control_params): none."""
+    p = C.control_params(C.AttitudeGains(), 0.0, aero_ff=1.0, aero_ff_tau_s=0.1)[0]
+    s = np.zeros(1, C.CTRL_STATE)[0]
+    a = math.exp(-1.0)
+    M = 2.0e6
+    for n in range(1, 6):
+        m = C.aero_trim_s(p, s, 0.1, 3.0, M)
+        assert m == pytest.approx(M * (1 - a ** n), rel=1e-12)
+    m5 = m
+    assert C.aero_trim_s(p, s, 0.1, 4.0, M) == pytest.approx(a * m5, rel=1e-12)
+    p0 = C.control_params(C.AttitudeGains(), 0.0)[0]
+    assert C.aero_trim_s(p0, np.zeros(1, C.CTRL_STATE)[0], 0.1, 3.0, M) == 0.0

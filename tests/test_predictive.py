@@ -287,3 +287,35 @@ def test_thrust_scale_moves_the_tower_clearance_as_the_rocket_equation_says():
     assert b2 / b1 > 1.03                                 # the check has something to see: 4 % longer
     with pytest.raises(InputError):
         m1.with_thrust_scale(0.0)
+
+
+def test_kick_end_blend_is_flown_as_the_flight_software_blends(als_run):
+    """PredictiveModel(kick_blend_s=4): phase 3 starts on the kick's end attitude (the unblended model steps to
+    gamma_air + alpha_1 there: 0.40 deg on this vehicle) and reaches the alpha law at the blend's end, a step
+    boundary (alpha_1 exactly from there until Q-alpha limiting); in between the attitude is the blend
+    (gnc.guidance.atmospheric.blend_weight_s) of the held attitude and gamma_air + alpha_1, off alpha_1."""
+    from gnc.guidance import atmospheric as ga
+    _, rows, r0 = als_run
+    mod = make_model(dt=1.0, kick_blend_s=4.0)
+    tr = mod.run(rows, record=True).trajectory(0)
+    t0 = r0.trajectory(0)
+    k3 = np.flatnonzero(tr["phase"] == 3)
+    t_k = tr["t_s"][k3[0]]                            # the kick's end: the first record with the phase-3 law
+    j2, j3 = np.flatnonzero(t0["phase"] == 2)[-1], np.flatnonzero(t0["phase"] == 3)[0]
+    assert t0["t_s"][j3] == pytest.approx(t_k, abs=1e-9)
+    step0 = t0["alpha_rad"][j3] - t0["alpha_rad"][j2]            # unblended: alpha_1 at once
+    assert t0["alpha_rad"][j3] == pytest.approx(6.25 * DEG, abs=1e-9) and abs(step0) > 0.3 * DEG
+    n_blend = 0
+    for k in k3:
+        if tr["limiting_started"][k] > 0.5:
+            break
+        w = ga.blend_weight_s(tr["t_s"][k] - t_k, 4.0)[0]
+        if w >= 1.0:
+            assert tr["alpha_rad"][k] == pytest.approx(6.25 * DEG, abs=1e-9)
+        else:
+            n_blend += 1
+            # still on the way (the attitude is blended, not alpha: holding theta_f while the path turns down
+            # raises alpha, 6.34 deg against alpha_1 = 6.25 on this vehicle)
+            assert abs(tr["alpha_rad"][k] - 6.25 * DEG) > 1e-4
+    assert n_blend >= 3
+    assert np.any(np.isclose(tr["t_s"][k3], t_k + 4.0, atol=1e-9, rtol=0.0))   # the blend's end: a step boundary
