@@ -78,3 +78,32 @@ def gravity_s(x, y, z, mu, a, J2):
         kz = k * (1.0 + t * (3.0 - zz))
         return kxy * x, kxy * y, kz * z
     return k * x, k * y, k * z
+
+
+@njit(**JIT)
+def coast_rk4(r, v, h, nst, mu, a, J2):
+    """(r, v) advanced by nst classical RK4 steps of h [s] (h < 0: backwards) in the gravity field alone
+    (``gravity_s``; a coast with the engines off). r, v (3,) [m, m/s] ECI, not modified; returns new arrays.
+    Each stage is evaluated component by component in the order of the vector formula
+    ``r + h/6 (k1 + 2 k2 + 2 k3 + k4)``, so it equals that formula written with numpy arrays."""
+    r = r.copy()
+    v = v.copy()
+    hh = 0.5 * h
+    h6 = h / 6
+    for _ in range(nst):
+        g1 = gravity_s(r[0], r[1], r[2], mu, a, J2)
+        r2 = (r[0] + hh * v[0], r[1] + hh * v[1], r[2] + hh * v[2])
+        v2 = (v[0] + hh * g1[0], v[1] + hh * g1[1], v[2] + hh * g1[2])
+        g2 = gravity_s(r2[0], r2[1], r2[2], mu, a, J2)
+        r3 = (r[0] + hh * v2[0], r[1] + hh * v2[1], r[2] + hh * v2[2])
+        v3 = (v[0] + hh * g2[0], v[1] + hh * g2[1], v[2] + hh * g2[2])
+        g3 = gravity_s(r3[0], r3[1], r3[2], mu, a, J2)
+        r4 = (r[0] + h * v3[0], r[1] + h * v3[1], r[2] + h * v3[2])
+        v4 = (v[0] + h * g3[0], v[1] + h * g3[1], v[2] + h * g3[2])
+        g4 = gravity_s(r4[0], r4[1], r4[2], mu, a, J2)
+        for c in range(3):
+            nr = r[c] + h6 * (v[c] + 2 * v2[c] + 2 * v3[c] + v4[c])
+            nv = v[c] + h6 * (g1[c] + 2 * g2[c] + 2 * g3[c] + g4[c])
+            r[c] = nr
+            v[c] = nv
+    return r, v

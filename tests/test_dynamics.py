@@ -178,3 +178,35 @@ def test_commanded_cutoff_inside_a_frame_is_exact(t_cut):
     assert abs(dv - expect) < 10.0 * n_steps * eps * expect
     assert res.final_x[0, 13] == pytest.approx(1000.0 - mdot * t_cut, abs=10.0 * n_steps * eps * 1000.0)
     assert any(e["name"] == "engine cutoff command" for e in res.events)
+
+
+def test_coast_rk4_conserves_the_two_body_energy_and_runs_backwards():
+    """``flightsim.earth.coast_rk4`` (the back-propagation of an insertion state to the cutoff instant): in the
+    spherical field the specific energy and angular momentum are conserved to RK4's error (one orbit of 5 s steps:
+    relative 1e-9, a step's truncation ~(n h)^5 with n h = 0.006); a coast forward then the same backwards returns
+    to the start within twice one orbit's global error (RK4 is not time-symmetric: ~r (n h)^4 = 1e-4 m, 1e-3 m
+    allowed); and each step is the textbook formula evaluated with numpy arrays, bit for bit."""
+    from flightsim.earth import coast_rk4
+    e = Earth.sphere()
+    r0 = np.array([6.678e6, 1.0e5, -2.0e5])
+    v0 = np.array([-120.0, 7.2e3, 1.5e3])
+    energy = lambda r, v: 0.5 * v @ v - e.mu / np.linalg.norm(r)
+    P = 2 * math.pi * math.sqrt((-e.mu / (2 * energy(r0, v0))) ** 3 / e.mu)
+    n = int(P / 5.0)
+    r1, v1 = coast_rk4(r0, v0, P / n, n, e.mu, e.a, e.J2)
+    assert abs(energy(r1, v1) / energy(r0, v0) - 1) < 1e-9
+    h0, h1 = np.cross(r0, v0), np.cross(r1, v1)
+    assert np.linalg.norm(h1 - h0) / np.linalg.norm(h0) < 1e-9
+    r2, v2 = coast_rk4(r1, v1, -P / n, n, e.mu, e.a, e.J2)
+    assert np.linalg.norm(r2 - r0) < 1e-3 and np.linalg.norm(v2 - v0) < 1e-6
+    # one step against the vector formula (WGS84 J2 field), bit for bit
+    w = Earth.wgs84()
+    h = -0.004
+    k1r, k1v = v0, w.gravity(r0)
+    k2r, k2v = v0 + 0.5 * h * k1v, w.gravity(r0 + 0.5 * h * k1r)
+    k3r, k3v = v0 + 0.5 * h * k2v, w.gravity(r0 + 0.5 * h * k2r)
+    k4r, k4v = v0 + h * k3v, w.gravity(r0 + h * k3r)
+    r_ref = r0 + h / 6 * (k1r + 2 * k2r + 2 * k3r + k4r)
+    v_ref = v0 + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+    r3, v3 = coast_rk4(r0, v0, h, 1, w.mu, w.a, w.J2)
+    assert np.array_equal(r3, r_ref) and np.array_equal(v3, v_ref)

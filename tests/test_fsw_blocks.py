@@ -143,6 +143,39 @@ def test_air_data_block_recovers_alpha_and_wind(model):
     assert air.wind_raw[0] == pytest.approx(wind_n, abs=1.0) and abs(air.wind_raw[2]) == 0.0
 
 
+def test_air_data_block_below_q_min_returns_the_attitude_alpha_and_the_previous_wind(model):
+    """Below the dynamic pressure q_min the closure's weight is zero: the block returns the attitude angle of
+    attack, the previous wind estimate and the Mach number of the Earth-relative speed against that wind, exactly
+    (the closure's iterations are skipped there; with zero weight they would add exact zeros). The same climb
+    as above at 60 km (rho 3e-4 kg/m^3: q = 24 Pa), a previous wind of (12, -7, 0.5) m/s."""
+    tab = pack_onboard(model)
+    onb = MSG.record(MSG.ONBOARD)
+    onb.m, onb.rho, onb.a_snd, onb.cfg, onb.n_groups = 1.0, 3.0e-4, 315.0, 0, model.n_groups
+    gam, alpha = 30 * DEG, 2 * DEG
+    V = 400.0
+    v_N = np.array([V * math.cos(gam), 0.0, -V * math.sin(gam)])
+    th = gam + alpha
+    CBN = np.array([[math.cos(th), 0.0, -math.sin(th)], [0.0, 1.0, 0.0], [math.sin(th), 0.0, math.cos(th)]])
+    nav = MSG.record(MSG.NAV)
+    nav.C_BN[:] = CBN
+    nav.C_BI[:] = CBN
+    nav.v_N[:] = v_N
+    nav.dv_I[:] = CBN.T @ np.array([0.0, 0.0, -0.3])
+    wind_prev = np.array([12.0, -7.0, 0.5])
+    air = MSG.record(MSG.AIR)
+    s = AD.air_state(1).view(np.recarray)[0]
+    p = AD.air_params(q_min_pa=500.0, staging_hold_s=0.0).view(np.recarray)[0]
+    AD.air_data(p, s, tab, 10.0, False, 0.1, nav, onb, wind_prev, np.zeros(model.n_groups, bool), air)
+    alpha_att, _ = AD.alpha_attitude_s(CBN, v_N, p.v_min)
+    r = v_N - wind_prev
+    V0 = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])      # the block's air speed, in its order
+    assert 0.5 * onb.rho * V0 ** 2 < p.q_min
+    assert air.weight == 0.0
+    assert air.alpha_in == alpha_att and air.alpha_att == alpha_att
+    assert list(air.wind_raw) == list(wind_prev)
+    assert air.mach == V0 / onb.a_snd
+
+
 def test_estimator_block_steady_state_and_rate():
     """Constant inputs: alpha_hat -> alpha_in (unit DC gain of the complementary filter), the wind estimate ->
     the raw wind (low-pass), the rate estimate -> the differenced rate when the predicted acceleration is 0."""

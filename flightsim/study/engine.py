@@ -126,6 +126,13 @@ def check_scheduler_address(address, timeout_s: float = 5.0, handshake: bool = F
             why = f"{type(e).__name__}: {e}" if e is not None else f"no answer in {2 * timeout_s + 1:g} s"
             raise InputError("scheduler", address, "the address of a running Dask scheduler", " ".join(why.split()),
                              problem="does not answer as a Dask scheduler")
+def _quiet_preload() -> None:
+    try:
+        _stats.preload()
+    except Exception:  # noqa: BLE001 - an import error shows where the statistics import it again
+        pass
+
+
 def _strip_location(reason: str) -> str:
     return re.sub(r" at [^ ]+:\d+$", "", reason or "")
 
@@ -198,7 +205,9 @@ def records_to_table(records) -> "Any":
 def compute_stats(records, meta: dict, success: Callable[[dict], bool] | None = None,
                   conf: float = 0.95, coverage: float = 0.99, tol_conf: float = 0.90) -> dict:
     n_req = int(meta["n_runs"])
-    records = [r for r in records if 0 <= r["run"] < n_req]
+    # in run order: the file holds the batches in the order they finished, and the sums below must not depend
+    # on it (the statistics of a study are then the same, to the last bit, whatever its workers' timing)
+    records = sorted((r for r in records if 0 <= r["run"] < n_req), key=lambda r: r["run"])
     ok = [r for r in records if r["status"] == "ok"]
     failed = [r for r in records if r["status"] != "ok"]
     names = sorted({k for r in ok for k in r["metrics"]})
@@ -493,7 +502,23 @@ class Study:
         return StudyResult(self.out_dir, recs, st, meta)
 
     # -- local process pool ----------------------------------------------------------------------------------
+    def _preload_when_idle(self, n_inflight: int) -> None:
+        """Once a worker has nothing to do (the tail of the study), import what the statistics need in a thread
+        of this process (``stats.preload``): on an idle core, instead of after the last run."""
+        if getattr(self, "_preload", None) is None and n_inflight < self.workers:
+            import threading
+            self._preload = threading.Thread(target=_quiet_preload, name="flightsim-stats-preload", daemon=True)
+            self._preload.start()
+
+    def _join_preload(self) -> None:
+        """Wait for the preload thread (before a fork, whose child must not inherit a half-done import, and
+        before the statistics)."""
+        t = getattr(self, "_preload", None)
+        if t is not None:
+            t.join()
+
     def _new_pool(self):
+        self._join_preload()
         ctx = multiprocessing.get_context(self.mp_context)
         threads = self.threads_per_worker or max(1, (os.cpu_count() or 1) // self.workers)
         import threading
@@ -543,6 +568,8 @@ class Study:
                     while not excl and not alone and queue and len(inflight) < limit:
                         inflight[pool.submit(pool_task, self.seed, queue[0].runs, self.timeout_s)] = queue[0]
                         queue.popleft()
+                    if not queue and not excl:
+                        self._preload_when_idle(len(inflight))
                 except cf.process.BrokenProcessPool:
                     broken = True      # a worker died since the last wait: handled below with the others
                 if not broken and inflight:
@@ -572,6 +599,8 @@ class Study:
             state["pool"].shutdown(wait=True)
         finally:
             self._probe = None
+            self._join_preload()
+            self._preload = None
             if self.mp_context == "fork":
                 gc.unfreeze()
 

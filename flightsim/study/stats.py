@@ -20,6 +20,14 @@ import numpy as np
 PERCENTILES = (1, 5, 50, 95, 99)
 
 
+def preload() -> None:
+    """Import what the study's statistics and tables need (scipy.stats: about 1.3 s, most of it parsing
+    docstrings; pandas), so that a study can do it while its workers fly instead of after the last run
+    (``flightsim.study.Study``)."""
+    import pandas  # noqa: F401
+    from scipy import stats  # noqa: F401
+
+
 def clopper_pearson(k: int, n: int, conf: float = 0.95) -> tuple[float, float]:
     """Exact two-sided (central) confidence interval on a binomial probability with k successes in n trials."""
     from scipy import stats as _stats

@@ -62,6 +62,16 @@ def air_state(n: int) -> np.ndarray:
 
 
 @njit(**JIT)
+def _finite33(C):
+    """All nine entries of the 3x3 matrix C finite."""
+    for i in range(3):
+        for j in range(3):
+            if not math.isfinite(C[i, j]):
+                return False
+    return True
+
+
+@njit(**JIT)
 def alpha_attitude_s(C_BN, v_N, v_min):
     """Attitude (no-wind) pitch-plane angle of attack [rad] ``atan2(v_z, v_x)`` of the Earth-relative velocity
     in body axes (eq. 3.8 with alpha_w = 0), faded in from 0 at rest to full weight at v_min [m/s]; and |v_N|.
@@ -129,7 +139,16 @@ def air_data(p, s, tab, t, first, dt, nav, onb, wind_prev, engine_on, air):
     sa = 0.0
     at = 0.0
     uN0 = uN1 = uN2 = 0.0
-    for _ in range(p.n_iter):
+    # below q_min the solution's weight is zero (wgt below), so the closure's values are multiplied by zero: with
+    # finite inputs (finite products) and non-zero values to add them to (no signed-zero question) the outputs
+    # are exactly V0, the previous wind and alpha_att, and the iterations are skipped (about two thirds of an
+    # ascent is above the air); anything else runs them
+    n_it = p.n_iter
+    if (q0_ <= p.q_min and wpn != 0.0 and wpe != 0.0 and alpha_att != 0.0 and V0 != 0.0
+            and math.isfinite(Fn) and math.isfinite(V0) and math.isfinite(a_snd) and math.isfinite(vN[0])
+            and math.isfinite(vN[1]) and math.isfinite(vd) and _finite33(CBN)):
+        n_it = 0
+    for _ in range(n_it):
         mach = V / max(a_snd, 1.0)
         cn = Fn / (max(q, 1.0) * Sref)
         at = alpha_from_cn_s(tab.a_mach[cfg], tab.a_alpha[cfg], tab.a_CN[cfg], nM, nA, mach, cn)
@@ -144,9 +163,12 @@ def air_data(p, s, tab, t, first, dt, nav, onb, wind_prev, engine_on, air):
         Vn = vd / uN2 if ok else V
         V = _clip(Vn, 0.5 * V, 2.0 * V + 1.0)
         q = 0.5 * rho * V * V
-    wrn = vN[0] - V * uN0
-    wre = vN[1] - V * uN1
-    ok = ok and (wrn * wrn + wre * wre < p.wind_max * p.wind_max)
+    if n_it == 0:          # what the iterations would give here (their weight is zero: the comment above them)
+        wrn, wre, ok = wpn, wpe, False
+    else:
+        wrn = vN[0] - V * uN0
+        wre = vN[1] - V * uN1
+        ok = ok and (wrn * wrn + wre * wre < p.wind_max * p.wind_max)
     mask = 0.0
     for g in range(onb.n_groups):
         if engine_on[g]:

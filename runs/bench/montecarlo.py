@@ -35,32 +35,41 @@ class PeakRSS:
     """Peak memory of this process and all its descendants, sampled in a thread: ``peak`` = largest sum of
     proportional set sizes (PSS: shared pages such as numba's LLVM library split between the processes that map
     them, so the sum is the machine's real use) and ``peak_rss`` = largest sum of resident set sizes (counts
-    shared pages once per process, an upper bound)."""
+    shared pages once per process, an upper bound). The resident sizes are read every ``every_s``, the
+    proportional ones (``/proc/PID/smaps_rollup``: 5-15 ms of CPU per process, which the study's cores would
+    otherwise pay 2-3 times a second) every ``pss_every`` samples and at the start and end."""
 
-    def __init__(self, every_s: float = 0.5):
+    def __init__(self, every_s: float = 0.5, pss_every: int = 4):
         import psutil
         self.proc = psutil.Process()
         self.every = every_s
+        self.pss_every = pss_every
         self.peak = 0
         self.peak_rss = 0
+        self._n = 0
         self._stop = threading.Event()
 
-    def _sample(self):
+    def _sample(self, pss=True):
         import psutil
         tot = rss = 0
         for p in [self.proc] + self.proc.children(recursive=True):
             try:
-                mi = p.memory_full_info()
-                tot += getattr(mi, "pss", mi.rss)
+                if pss:
+                    mi = p.memory_full_info()
+                    tot += getattr(mi, "pss", mi.rss)
+                else:
+                    mi = p.memory_info()
                 rss += mi.rss
             except psutil.Error:
                 pass
-        self.peak = max(self.peak, tot)
+        if pss:
+            self.peak = max(self.peak, tot)
         self.peak_rss = max(self.peak_rss, rss)
 
     def _loop(self):
         while not self._stop.wait(self.every):
-            self._sample()
+            self._n += 1
+            self._sample(pss=self._n % self.pss_every == 0)
 
     def __enter__(self):
         self._sample()

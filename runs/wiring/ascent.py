@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from flightsim.constants import DEG, G0, PSF_DEG, SLUG
-from flightsim.earth import Earth
+from flightsim.earth import Earth, coast_rk4
 from flightsim.errors import InputError, check_range
 from flightsim.sim import InitialState, SimResult, Simulation
 from flightsim.wind import WindProfile
@@ -340,18 +340,8 @@ def insertion_errors(b, res: SimResult, run: int, t_cut: float) -> dict:
     dtb = t_cut - t_end
     if math.isfinite(dtb) and dtb < 0:
         nst = max(1, int(math.ceil(-dtb / 0.005)))
-        h = dtb / nst
-        g = b.earth.gravity
-
-        def f(rr, vv):
-            return vv, g(rr)
-        for _ in range(nst):           # RK4, gravity only (engines are off during the coast)
-            k1r, k1v = f(r, v)
-            k2r, k2v = f(r + 0.5 * h * k1r, v + 0.5 * h * k1v)
-            k3r, k3v = f(r + 0.5 * h * k2r, v + 0.5 * h * k2v)
-            k4r, k4v = f(r + h * k3r, v + h * k3v)
-            r = r + h / 6 * (k1r + 2 * k2r + 2 * k3r + k4r)
-            v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        e = b.earth      # RK4 steps of 5 ms, gravity only (engines are off during the coast), compiled
+        r, v = coast_rk4(r, v, dtb / nst, nst, e.mu, e.a, e.J2)
     rn, vn = np.linalg.norm(r), np.linalg.norm(v)
     fpa = math.asin(float(np.dot(r, v)) / (rn * vn))
     hvec = np.cross(r, v)
