@@ -82,8 +82,19 @@ def test_libraries_of_runs_never_import_its_scripts():
     assert _role_violations(ROOT) == []
 
 
+def test_the_wiring_never_imports_a_command():
+    """The wiring, the plots and the scripting library are what the commands are built on: a command module may
+    import them, never the other way round (``runs.wiring.design`` / ``replan`` and ``runs.plots.ascent`` hold the
+    helpers the wiring once imported from ``runs.commands``)."""
+    assert _role_violations(ROOT, libraries=("runs/wiring", "runs/plots", "runs/closedloop.py"),
+                            scripts=("runs.commands",)) == []
+
+
 def test_the_role_checker_can_fail(tmp_path):
     (tmp_path / "runs" / "wiring").mkdir(parents=True)
     (tmp_path / "runs" / "wiring" / "m.py").write_text(
         "from runs.studies import design_sweep\nfrom runs import bench\nimport runs.cli\nfrom runs.plots import grid\n")
     assert len(_role_violations(tmp_path, libraries=("runs/wiring",))) == 3
+    (tmp_path / "runs" / "wiring" / "c.py").write_text(
+        "from runs.commands.design import build_model\nimport runs.commands.replan\nfrom runs.wiring import design\n")
+    assert len(_role_violations(tmp_path, libraries=("runs/wiring",), scripts=("runs.commands",))) == 2

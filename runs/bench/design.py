@@ -28,7 +28,7 @@ def main(argv=None):
     import numpy as np
     from flightsim.constants import DEG, PSF_DEG
     from gnc.planning.design import DesignProblem, design_trajectory
-    from runs.commands.design import build_model
+    from runs.wiring.design import build_model
     t = time.perf_counter()
     model = build_model(wind_scale=0.6)
     problem = DesignProblem(model, "bucket", 2750 * PSF_DEG)

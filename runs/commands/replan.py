@@ -3,7 +3,7 @@
     flightsim replan --design-wind-scale 0.6 --flight-wind-scale 1.0 --out out/replan
 
 Sequence: the pre-launch plan (stored acceleration-direction profile, ``runs.wiring.ascent``) is made in the design wind;
-the predictive simulation (``runs.commands.design.build_model``) gives its predicted on-orbit mass m_f,TDinit in the
+the predictive simulation (``runs.wiring.design.build_model``) gives its predicted on-orbit mass m_f,TDinit in the
 design wind; the fuel pad (``gnc.planning.replan.FuelPad``) is ``fp_i = pad_fraction x m_f,TDinit`` unless a
 baseline is given; both flights meet the flight wind; the re-planned one calls ``Replanner`` from its navigated
 state at the request times with the chosen wind knowledge. Writes summary.json, replan_events.csv and
@@ -18,6 +18,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+# the library half lives in runs.wiring.replan; the name stays importable from here
+from runs.wiring.replan import replan_parts  # noqa: E402,F401
 
 
 def add_arguments(p):
@@ -57,35 +60,6 @@ def prepare(design_wind_scale=0.6, flight_wind_scale=1.0, pad_fraction=0.0015, b
     setup.accel_profile = prof
     model, steering, pad, h_calm = replan_parts(b, pad_fraction, baseline_kg)
     return dict(setup=setup, b=b, profile=prof, model=model, steering=steering, pad=pad, h_calm_m=h_calm)
-
-
-def replan_parts(b, pad_fraction=0.0015, baseline_kg=None):
-    """The re-planner's pieces for a built ascent ``b`` (``runs.wiring.ascent.build``): the predictive model in the
-    design wind, the steering shape of the stored profile, the fuel pad (eq. 6.1-6.3: m_f,TDinit predicted for
-    the pre-launch plan, baseline ``(1 - pad_fraction) m_f,TDinit`` unless given, t_winds where the design wind
-    vanishes on the predicted trajectory). Returns (model, steering, pad, h_calm_m)."""
-    from flightsim.constants import DEG
-    from gnc.planning.replan import FuelPad, SteeringShape
-    from runs.commands.design import build_model
-    # the re-plan's prediction keeps PEG engagement at the mission's peg_start (120 s, as before issue 20 made
-    # Mission.peg_start_time the rule of `flightsim design` and the 6DOF): the re-planning stories of
-    # tests/test_replan.py were found with it (h20 -> h17 note)
-    model = build_model(b.vehicle, b.mission, b.design_scale, t_peg_s=b.mission.peg_start_s)
-    sh = b.shape
-    steering = SteeringShape(sh["theta_f_deg"] * DEG, sh["alpha1_deg"] * DEG, sh["alpha2_deg"] * DEG,
-                             t_kick_s=b.t_kick)
-    pr = model.run(steering.rows([b.qa_lim]), record=True)
-    if pr.status[0] != 0:
-        raise RuntimeError(f"the pre-launch plan is not inserted by the predictive simulation (status "
-                           f"{pr.status[0]})")
-    m_design = float(pr.on_orbit_mass_kg[0])
-    h = pr.trajectory(0)
-    wt = b.w_design.table()
-    spd = np.hypot(wt.north_m_s, wt.east_m_s)
-    h_calm = float(wt.alt_m[np.flatnonzero(spd > 1e-6)[-1] + 1]) if np.any(spd > 1e-6) else 0.0
-    t_winds = float(np.interp(h_calm, h["alt_m"][h["phase"] >= 2], h["t_s"][h["phase"] >= 2]))
-    base = m_design * (1.0 - pad_fraction) if baseline_kg is None else float(baseline_kg)
-    return model, steering, FuelPad(m_design, base, t_winds), h_calm
 
 
 def fly_pair(prep, config, wind_source="radar", fail=None):

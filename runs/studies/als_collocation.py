@@ -51,7 +51,7 @@ def design(wind_scale: float, qa_psf_deg: float, vehicle="als", mission="als", l
     DesignResult)."""
     from flightsim.constants import PSF_DEG
     from gnc.planning.design import DesignProblem, design_trajectory
-    from runs.commands.design import build_model
+    from runs.wiring.design import build_model
     from vehicles.loader import load_mission
     mis = load_mission(mission)
     # the design sweep's model engages PEG at the mission's peg_start (120 s, before booster separation: the

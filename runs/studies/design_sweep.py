@@ -47,7 +47,7 @@ def main(argv=None):
     import pandas as pd
     from flightsim.constants import PSF_DEG, SLUG
     from gnc.planning.design import DesignProblem, design_trajectory
-    from runs.commands.design import build_model, fly_sixdof
+    from runs.wiring.design import build_model, fly_sixdof
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []

@@ -123,7 +123,7 @@ def main(argv=None):
     from flightsim.constants import DEG, PSF_DEG, SLUG
     from gnc.planning.design import DesignProblem, design_trajectory
     from gnc.planning.predictive import PlanarState
-    from runs.commands.design import build_model
+    from runs.wiring.design import build_model
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     from vehicles.loader import load_mission, load_vehicle
@@ -224,7 +224,7 @@ def build_predictive(wind_scale, sphere_radius="site", j2=True, **kw):
     PEG every 1 s), with the phase-4 options kw (phase4_plane, exo_pointing) passed on; sphere_radius
     'equatorial': the thesis' set-up of ``build_model(like_for_like=False)`` instead (equatorial sphere, PEG every
     ``peg_update`` of the mission); j2 False: no J2 term in the 3-D phase 4."""
-    from runs.commands.design import build_model
+    from runs.wiring.design import build_model
     if sphere_radius == "equatorial":
         return build_model(wind_scale=wind_scale, dt=1.0, **kw)
     return build_model(wind_scale=wind_scale, dt=1.0, like_for_like=True, j2=j2, **kw)

@@ -232,7 +232,7 @@ def solve_kick(b, setup: AscentSetup) -> float:
     (``gnc.planning.predictive``, the same search the design makes) for the design wind and the design shape."""
     from gnc.guidance.atmospheric import AtmosphericGuidanceConfig
     from gnc.planning.predictive import profile_rows
-    from runs.commands.design import build_model
+    from runs.wiring.design import build_model
     m = build_model(b.vehicle, b.mission, b.design_scale, b.design_wind_name,
                     attitude_reference=b.attitude_reference)
     sh = b.shape
@@ -247,7 +247,7 @@ def separation_window(t_sep: float) -> tuple:
     """The window [s] around the nominal booster separation t_sep in which the phase-3 angle of attack is capped
     (``AtmosphericGuidanceConfig.sep_window_s`` / ``alpha_sep``): 8 s before it to 5 s after it (the separation
     transient has settled, the mission's peg_after_separation); () without a separation. The 6DOF's guidance and
-    the predictive model of the design (``runs.commands.design.build_model``) both take it from here."""
+    the predictive model of the design (``runs.wiring.design.build_model``) both take it from here."""
     return (t_sep - 8.0, t_sep + 5.0) if math.isfinite(t_sep) else ()
 
 
@@ -433,7 +433,7 @@ def fly_design(traj, wind_scale: float, vehicle: str = "als", mission: str = "al
     acceleration-direction profile of the shape in the same wind and flies that with load relief.
     return_outcome: also return the AscentOutcome (mass_kg, note, outcome), for state-by-state comparisons.
     tracking: fly the flight software's tracking set (``gnc.guidance.atmospheric.TRACKING``; the design must have been
-    made with it, ``runs.commands.design.build_model(tracking=True)``)."""
+    made with it, ``runs.wiring.design.build_model(tracking=True)``)."""
     cfg = traj.to_guidance_config()
     setup = AscentSetup(vehicle=vehicle, mission=mission, flight_wind_scale=wind_scale, design_wind_scale=wind_scale,
                         steering=steering, t_end_s=getattr(traj, "t_end_s", None), t_kick_s=traj.t_kick_s,

@@ -457,7 +457,7 @@ class AscentMC:
             fsw = _PhaseOnlyTelemetry(flight_software(b, setup, prof), crit.attitude_error_bound_rad)
             if self.replan:
                 from gnc.planning.replan import ReplanConfig, Replanner
-                from runs.commands.replan import replan_parts
+                from runs.wiring.replan import replan_parts
                 model, steering, pad, _ = replan_parts(b, self.pad_fraction)
                 cfg = ReplanConfig(times_s=tuple(self.replan_times_s), budget_s=math.inf)
                 fsw = _Replanning(fsw, Replanner(model, steering, pad, cfg), b.w_design, b.vehicle, b.site, b.earth,
@@ -960,7 +960,7 @@ def refly(study_dir, run: int, out_dir=None, plots: bool = True) -> dict:
            "differences": diff, "draws": flat_scalars({k: v for k, v in draws[0].items() if k != "run"})}
     files = []
     if plots:
-        from runs.commands.ascent import plots as ascent_plots
+        from runs.plots.ascent import plots as ascent_plots
         files = [str(p) for p in ascent_plots(od, res, {"events": res.events_of(0)}, flight.qalpha_limit_Pa_rad())]
     doc["files"] = ["trajectory.csv", "refly.json"] + [Path(f).name for f in files]
     write_json_atomic(od / "refly.json", doc)
