@@ -581,20 +581,29 @@ class MonteCarloResult:
 
 
 def ascent_monte_carlo(spec=None, n_runs: int = 50, seed: int = 2026, flight=None, workers: int = 0,
-                       batch_size: int | None = None, out_dir=None, progress: bool = False, **flight_kw):
+                       batch_size: int | None = None, out_dir=None, progress: bool = False, success="cutoff",
+                       **flight_kw):
     """Fly ``n_runs`` dispersed closed-loop ascents (``AscentMC``) and return a ``MonteCarloResult``.
 
     spec: a ``DispersionSpec`` (``load_dispersions``; None: 'default'); flight: an ``AscentMC`` (None:
     ``AscentMC.design(**flight_kw)``, the nominal design run once); workers: 0 flies in this process, in batches
     of ``batch_size`` (default: all runs in one batch), nothing written; k > 0 uses ``flightsim.study.Study``
     with k processes in ``out_dir`` (None: a temporary directory, removed afterwards). Run i's draws come from
-    its own generator, so the table is the same whatever the workers or batches."""
+    its own generator, so the table is the same whatever the workers or batches. success: the criterion of
+    ``stats['probability_of_success']``, as ``flightsim montecarlo --success``: 'cutoff' (default: the run's
+    outcome, status 'ok': the orbit inside the mission's ``[insertion_tolerance]`` bands, structure intact, in
+    control) or 'insertion' (also issue 5's guidance-precision tolerances applied to the truth, which the
+    navigation errors of a dispersed run usually exceed; a diagnostic of the guidance, not of the mission)."""
     from flightsim.study import Study, compute_stats, records_to_table, run_batch
+    from runs.wiring.mc_ascent import insertion_success
+    criteria = {"cutoff": None, "insertion": insertion_success}
+    if not isinstance(success, str) or success not in criteria:
+        raise InputError("success", success, "'cutoff' (the run's outcome) or 'insertion' (issue 5's tolerances)")
+    success_fn = criteria[success]
     spec = spec if spec is not None else load_dispersions("default")
     flight = flight if flight is not None else AscentMC.design(**flight_kw)
     if isinstance(n_runs, bool) or not isinstance(n_runs, (int, np.integer)) or n_runs < 1:
         raise InputError("n_runs", n_runs, "an integer >= 1")
-    from runs.wiring.mc_ascent import insertion_success
     if workers == 0 and out_dir is None:
         flight.check_spec(spec)
         bs = int(batch_size or n_runs)
@@ -605,12 +614,12 @@ def ascent_monte_carlo(spec=None, n_runs: int = 50, seed: int = 2026, flight=Non
             r["seed"], r["spawn_key"] = int(seed), [r["run"]]
         recs.sort(key=lambda r: r["run"])
         meta = {"seed": int(seed), "n_runs": int(n_runs), "spec_name": getattr(spec, "name", "")}
-        st = compute_stats(tuple(recs), meta, insertion_success)
+        st = compute_stats(tuple(recs), meta, success_fn)
         return MonteCarloResult(records_to_table(recs), st, tuple(recs))
     import tempfile
     with tempfile.TemporaryDirectory(prefix="flightsim_mc_") as tmp:
         st = Study(flight, spec, n_runs=int(n_runs), seed=int(seed), out_dir=out_dir or Path(tmp) / "study",
-                   workers=int(workers), batch_size=batch_size, progress=progress, success=insertion_success).run()
+                   workers=int(workers), batch_size=batch_size, progress=progress, success=success_fn).run()
         return MonteCarloResult(st.table, st.stats, tuple(st.records))
 
 

@@ -217,3 +217,19 @@ def test_run_imu_quantisation_counts_pulses_without_drift():
         assert np.max(np.abs(meas_sum - true_sum)) <= 0.5 * qv + 1e-12
     with pytest.raises(InputError, match="velocity_quantum"):
         RunIMU(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)), 0.0, 0.0, [0], -0.01)
+
+
+def test_library_study_success_is_the_run_outcome_unless_asked(flight, spec):
+    """``runs.closedloop.ascent_monte_carlo`` counts probability_of_success as ``flightsim montecarlo`` does by
+    default (the run's outcome, status 'ok'), and issue 5's guidance-precision tolerances only when asked; a
+    dispersed run's navigation error (perigee 0.2 km 1 sigma) usually exceeds the 100 m of those tolerances, so the
+    two counts differ on a dispersed study and the default must be the outcome."""
+    from runs.closedloop import ascent_monte_carlo
+    mc = ascent_monte_carlo(spec, n_runs=4, seed=SEED, flight=flight)
+    ok = [r for r in mc.records if r["status"] == "ok"]
+    assert mc.stats["probability_of_success"]["successes"] == len(ok)
+    assert mc.stats["probability_of_success"]["p_hat"] == pytest.approx(mc.success_rate)
+    ins = ascent_monte_carlo(spec, n_runs=4, seed=SEED, flight=flight, success="insertion")
+    assert ins.stats["probability_of_success"]["successes"] == sum(bool(r["metrics"].get("insertion_ok")) for r in ok)
+    with pytest.raises(InputError, match="success"):
+        ascent_monte_carlo(spec, n_runs=4, seed=SEED, flight=flight, success="orbit")
