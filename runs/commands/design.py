@@ -148,7 +148,12 @@ def main(args) -> int:
     print(f"optimum: " + ", ".join(f"{k} {v:.3f}" for k, v in summary["parameters"].items())
           + f"; m_f {summary['on_orbit_mass_slug']:.1f} slug ({res.on_orbit_mass_kg:.0f} kg); "
           f"{summary['iterations']} iterations, {summary['function_evaluations']} evaluations, "
-          f"{res.wall_time_s:.2f} s; 6DOF: {sixdof if sixdof is not None else note}")
+          f"{res.wall_time_s:.2f} s; {summary['optimizer_message']}")
+    if sixdof is not None and math.isfinite(sixdof):
+        print(f"6DOF closed loop flying it: {sixdof:,.0f} kg on orbit, "
+              f"{100.0 * (sixdof / res.on_orbit_mass_kg - 1.0):+.2f} % against the prediction")
+    else:
+        print(f"6DOF closed loop flying it: {note}")
     print(f"wrote {out}/summary.json, designed_trajectory.json, trajectory.csv, design_*.png")
     return 0 if res.status == 0 else 1
 
