@@ -837,7 +837,10 @@ def metric_channels(state_names) -> tuple:
 
 
 def insertion_success(metrics: dict) -> bool:
-    """Study success criterion: reached cutoff and met issue 5's insertion tolerances (``INSERTION_TOL``)."""
+    """The 'insertion' criterion of a study (``flightsim montecarlo --success insertion``,
+    ``ascent_monte_carlo(success='insertion')``): reached cutoff and met issue 5's guidance-precision tolerances
+    (``INSERTION_TOL``) on the truth. A diagnostic of the guidance: a dispersed run's navigation error usually
+    exceeds them; the default criterion is the run's outcome (status 'ok', the ``[insertion_tolerance]`` bands)."""
     return bool(metrics.get("insertion_ok", False))
 
 
