@@ -66,3 +66,58 @@ def test_study_plots_mark_failures_and_report(study):
     st = json.loads((study / "stats.json").read_text())
     assert {"success", "failure_classes", "margins"} <= set(st)
     assert {"propellant", "qalpha_psf_deg", "gimbal_deg"} <= set(st["margins"])
+
+
+def test_size_reserve_says_when_no_offload_would_do(study):
+    """``flightsim montecarlo --size-reserve --out DIR`` (runs/wiring/mc_reserve.py) on the 6-run study whose core
+    Isp is dispersed 60 x wider: runs tens of tonnes short, which no payload offload can buy back; the
+    recommendation is the whole payload element less 1 kg rounded down, marked not reachable."""
+    rc = cli.main(["montecarlo", "--size-reserve", "--size-runs", "2", "--out", str(study)])
+    assert rc == 0
+    d = json.loads((study / "reserve_sizing.json").read_text())
+    from flightsim.constants import LB
+    r = d["recommended"]
+    assert not r["reachable"] and r["predicted_margin_quantile_kg"] < 0.0
+    whole = 100_000.0 * LB - 1.0                 # the vehicle file's payload element less 1 kg
+    assert whole - 100.0 * LB < r["payload_offload_kg"] <= whole
+    assert d["flown"]["short_of_propellant"] >= 1
+
+
+@pytest.fixture(scope="module")
+def default_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mc_size")
+    rc = cli.main(["montecarlo", "--runs", "4", "--batch-size", "4", "--workers", "0", "--seed", "2026", "--quiet",
+                   "--no-plots", "--out", str(out)])
+    assert rc == 0
+    return out
+
+
+def test_size_reserve_from_the_study(default_study):
+    """``flightsim montecarlo --size-reserve --out DIR`` on 4 runs of the default study: the two lowest-margin
+    runs flown again 500 kg lighter (profile re-designed) give the exchange ratio; by the rocket equation it is
+    positive and below 1 kg of margin per kg of payload (0.44 measured on the default study's 40 lowest, README
+    Monte Carlo). The recommendation is the offload change that brings the margin's 1 - P quantile to 0 (here,
+    4 runs with tonnes to spare, bounded by no offload), rounded up to 100 lb; flown at it, the tail's margins lie
+    within 25 % of the change of the linear prediction (the ratio is not exactly constant: the profile changes
+    with the vehicle)."""
+    from vehicles import load_mission
+    study = default_study
+    rc = cli.main(["montecarlo", "--size-reserve", "--size-runs", "2", "--out", str(study)])
+    assert rc == 0
+    d = json.loads((study / "reserve_sizing.json").read_text())
+    from flightsim.constants import LB
+    e = d["exchange_ratio"]
+    assert len(e["tail_runs"]) == 2 and 0.0 < e["min"] <= e["max"] < 1.0
+    t = pd.read_csv(study / "runs.csv").dropna(subset=["propellant_margin_kg"]).sort_values("propellant_margin_kg")
+    assert e["tail_runs"] == t.run.tolist()[:2]
+    assert d["flown"]["payload_offload_kg"] == pytest.approx(load_mission("als").payload_offload_kg)
+    r = d["recommended"]
+    assert r["payload_offload_lb"] % 100.0 == 0.0
+    assert r["payload_offload_kg"] >= d["flown"]["payload_offload_kg"] + d["offload_change_kg"] - 1e-6
+    assert r["predicted_margin_quantile_kg"] >= -0.01
+    change = abs(r["payload_offload_kg"] - d["flown"]["payload_offload_kg"])
+    m0 = t.set_index("run").propellant_margin_kg
+    for run, m in d["check"]["tail_margin_kg"].items():
+        pred = m0[int(run)] + e["per_run"][run] * (r["payload_offload_kg"] - d["flown"]["payload_offload_kg"])
+        assert abs(m - pred) <= 0.25 * change * e["max"] + 1.0, (run, m, pred)
+    assert "payload_offload = [" in d["mission_file"]

@@ -168,3 +168,30 @@ def test_a_study_records_the_offload_it_flew(tmp_path):
     assert load_flight(tmp_path).payload_offload_kg == 0.0
     save_flight(AscentMC((0.0, 1.0), (1.5, 1.4)), tmp_path)
     assert load_flight(tmp_path).payload_offload_kg is None
+
+
+def test_reserve_sizing_rule_closed_form():
+    """runs/wiring/mc_reserve.py: the 1 - P quantile by the plotting position i/(n+1) (numpy 'weibull'), the offload
+    change that brings it to 0 and the probability a study's count short of propellant demonstrates.
+    Margins 0..1999 kg shifted by -5.5 kg, P = 0.9995: position (n+1)(1-P) = 1.0005, so the quantile is
+    -5.5 + 0.0005 = -5.4995 kg; with every run gaining 0.5 kg per kg of payload the change is 10.999 kg; with the
+    two lowest runs gaining 0.25 and 0.4 (the others the tail's smallest, 0.25) the lowest needs 5.5 / 0.25 = 22 kg
+    (the quantile then 0.0005 of the way to the second run, which is above 0 at that change: exact to the bisection's
+    0.01 kg). 0 of 2,000 short: the one-sided 90 % lower bound 0.1^(1/2000) = 99.885 %."""
+    from runs.wiring.mc_reserve import margin_quantile, offload_change, probability_bought
+    m = np.arange(2000.0) - 5.5
+    assert margin_quantile(m, 0.9995) == pytest.approx(-5.5 + 0.0005, abs=1e-9)
+    assert margin_quantile(m[::-1], 0.9995) == pytest.approx(-5.5 + 0.0005, abs=1e-9)     # order does not matter
+    d = offload_change(m, [0, 1], [0.5, 0.5], 0.9995, lo_kg=-1000.0)
+    assert d == pytest.approx(5.4995 / 0.5, abs=0.02)
+    d = offload_change(m, [0, 1], [0.25, 0.4], 0.9995, lo_kg=-1000.0)
+    q = margin_quantile(np.r_[m[0] + 0.25 * d, m[1] + 0.4 * d, m[2:] + 0.25 * d], 0.9995)
+    assert q == pytest.approx(0.0, abs=0.01) and d == pytest.approx(5.5 / 0.25, rel=1e-3)
+    assert offload_change(m + 100.0, [0], [0.5], 0.9995, lo_kg=-50.0) == -50.0        # bounded below: no offload
+    with pytest.raises(InputError, match="exchange ratio"):
+        offload_change(m, [0], [-0.1], 0.9995, lo_kg=0.0)
+    b = probability_bought(np.r_[np.arange(1999.0), np.nan])
+    assert b["runs"] == 1999 and b["short_of_propellant"] == 0
+    assert probability_bought(np.arange(2000.0))["lower_90"] == pytest.approx(0.1 ** (1 / 2000), rel=1e-9)
+    b = probability_bought(np.arange(2000.0) - 2.0)
+    assert b["short_of_propellant"] == 2 and b["probability_no_depletion"] == pytest.approx(0.999)

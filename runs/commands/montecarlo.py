@@ -3,6 +3,7 @@
     flightsim montecarlo --runs 1000 --workers 2 --out out/mc
     flightsim montecarlo --runs 5000 --scheduler tcp://10.0.0.5:8786 --out out/mc5k      # an existing Dask cluster
     flightsim montecarlo --runs 1000 --out out/mc --resume                                # complete an interrupted study
+    flightsim montecarlo --size-reserve --out out/mc      # the flight performance reserve its propellant statistics ask for
 
 The nominal design run (the stored steering profile) is flown once; then every run's dispersions are drawn from
 ``--spec`` (default ``vehicles/dispersions/default.toml``) by its own generator (``SeedSequence(seed,
@@ -57,6 +58,16 @@ def add_arguments(p):
     p.add_argument("--refly", type=int, default=None, metavar="RUN",
                    help="re-fly run RUN of the study in --out alone (bit-identical to its record) and write its full "
                         "time histories and ascent plots to --out/refly_RUN")
+    p.add_argument("--size-reserve", action="store_true",
+                   help="size the flight performance reserve from the propellant margins of the study in --out "
+                        "(runs/wiring/mc_reserve.py: the margin's 1 - P quantile >= 0, the exchange ratio measured "
+                        "by re-flying its lowest-margin runs with a lighter payload); prints the recommended "
+                        "[performance_reserve] payload_offload and writes --out/reserve_sizing.json")
+    p.add_argument("--size-runs", type=int, default=40,
+                   help="--size-reserve: lowest-margin runs re-flown for the exchange ratio (default 40)")
+    p.add_argument("--probability", type=float, default=None,
+                   help="--size-reserve: success probability P (default the mission's [performance_reserve] "
+                        "success_probability)")
     p.add_argument("--replan", action="store_true",
                    help="fly the study twice with the same seeds, without and with in-flight re-planning (each run "
                         "its own onboard wind estimate and Q-alpha re-plan at --replan-time, thesis 6.2-6.4), into "
@@ -78,12 +89,19 @@ def check_arguments(args) -> None:
     from flightsim.study.engine import check_out_dir
     from runs.commands import checks as C
     from runs.wiring.mc_ascent import check_spec
-    if getattr(args, "refly", None) is not None:      # re-fly one run of the study in --out: nothing else is used
+    resize = getattr(args, "size_reserve", False)
+    if getattr(args, "refly", None) is not None or resize:   # one study in --out: nothing else is used
         from flightsim.study.store import RunStore
         meta = RunStore(args.out).read_meta() if Path(args.out).is_dir() else None
+        opt = "--size-reserve" if resize else "--refly"
         if meta is None:
-            raise InputError("--out", args.out, "the directory of a study (with study.json) for --refly",
+            raise InputError("--out", args.out, f"the directory of a study (with study.json) for {opt}",
                              problem="holds no study")
+        if resize:
+            C.integer(args, "size_runs", 1, 10**6)
+            if args.probability is not None and not 0.0 < args.probability < 1.0:
+                raise InputError("--probability", args.probability, "a success probability in (0, 1)")
+            return
         if not 0 <= args.refly < meta["n_runs"]:
             raise InputError("--refly", args.refly, f"a run of the study in {args.out}: 0 .. {meta['n_runs'] - 1}")
         return
@@ -194,9 +212,38 @@ def refly_main(args) -> int:
     return 0 if doc["identical"] else 1
 
 
+def size_reserve_main(args) -> int:
+    from runs.wiring.mc_reserve import SIZING_FILE, size_reserve
+    d = size_reserve(args.out, probability=args.probability, tail_runs=args.size_runs)
+    f, e, r = d["flown"], d["exchange_ratio"], d["recommended"]
+    print(f"flight performance reserve from the study in {args.out} ({d['runs_with_margin']} runs with a propellant "
+          f"margin of {d['runs']}; P = {d['success_probability']:g}; rule: {d['rule']})")
+    print(f"  flown with {f['payload_offload_lb']:,.0f} lb ({f['payload_offload_kg']:,.0f} kg): margin median "
+          f"{f['margin_median_kg']:,.0f} kg, 1 - P quantile {f['margin_quantile_kg']:,.0f} kg, min "
+          f"{f['margin_min_kg']:,.0f} kg; {f['short_of_propellant']} short of propellant (no depletion "
+          f"{f['probability_no_depletion']:.4%}, 90 % lower bound {f['lower_90']:.4%})")
+    print(f"  exchange ratio ({len(e['tail_runs'])} lowest-margin runs re-flown {e['trial_kg']:,.0f} kg lighter, "
+          f"profile re-designed): median {e['median']:.3f}, min {e['min']:.3f}, max {e['max']:.3f} kg of margin "
+          f"per kg of payload" + (f"; failed at the trial offload: {e['not_ok']}" if e["not_ok"] else ""))
+    print(f"  recommended payload_offload {r['payload_offload_lb']:,.0f} lb ({r['payload_offload_kg']:,.0f} kg; "
+          f"change {d['offload_change_kg']:+,.0f} kg before rounding): predicted 1 - P quantile "
+          f"{r['predicted_margin_quantile_kg']:,.0f} kg, min {r['predicted_margin_min_kg']:,.0f} kg"
+          + ("" if r["reachable"] else "; NOT reachable by a payload offload (the whole payload would not do)"))
+    if "check" in d:
+        c = d["check"]
+        print(f"  checked (the tail flown at it): tail min margin {c['tail_margin_min_kg']:,.0f} kg, 1 - P quantile "
+              f"{c['margin_quantile_kg']:,.0f} kg, {c['tail_short_of_propellant']} short"
+              + (f"; not ok: {c['tail_not_ok']}" if c["tail_not_ok"] else ""))
+    print("  mission file [performance_reserve]:\n    " + d["mission_file"].replace("\n", "\n    "))
+    print(f"  wrote {args.out}/{SIZING_FILE}")
+    return 0
+
+
 def main(args) -> int:
     if args.refly is not None:
         return refly_main(args)
+    if getattr(args, "size_reserve", False):
+        return size_reserve_main(args)
     if not getattr(args, "replan", False):
         return run_one(args)
     import copy

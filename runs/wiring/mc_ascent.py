@@ -923,6 +923,19 @@ def load_flight(study_dir) -> AscentMC:
     return AscentMC(tuple(d.pop("profile_t_s")), tuple(d.pop("profile_pitch_rad")), **d)
 
 
+def study_flight(study_dir):
+    """(the study in ``study_dir`` as read back, its dispersion spec checked against the digest it was run with,
+    its flight function): what a re-flight of some of its runs needs."""
+    from flightsim.dispersions import load_spec
+    from flightsim.errors import InputError
+    from flightsim.study import load_study
+    st = load_study(study_dir)
+    spec = load_spec(st.meta["spec_source"])
+    if spec.digest() != st.meta.get("spec_digest"):
+        raise InputError("dispersion file", st.meta["spec_source"], "the file the study was run with (digest differs)")
+    return st, spec, load_flight(study_dir)
+
+
 def refly(study_dir, run: int, out_dir=None, plots: bool = True) -> dict:
     """Fly run ``run`` of the study in ``study_dir`` again, alone, from its seed: the same draws, the same flight
     function, so the same metrics bit for bit (``identical``: compared with the study's record after the same
@@ -932,19 +945,14 @@ def refly(study_dir, run: int, out_dir=None, plots: bool = True) -> dict:
     import json
     from pathlib import Path
 
-    from flightsim.dispersions import flat_scalars, load_spec
+    from flightsim.dispersions import flat_scalars
     from flightsim.errors import InputError
-    from flightsim.study import load_study
     from flightsim.study.store import write_json_atomic
     from flightsim.study.worker import check_result
-    st = load_study(study_dir)
+    st, spec, flight = study_flight(study_dir)
     rec = next((r for r in st.records if r["run"] == int(run)), None)
     if rec is None:
         raise InputError("--refly", run, f"a run of the study in {study_dir} (0 .. {st.meta['n_runs'] - 1}, finished)")
-    spec = load_spec(st.meta["spec_source"])
-    if spec.digest() != st.meta.get("spec_digest"):
-        raise InputError("dispersion file", st.meta["spec_source"], "the file the study was run with (digest differs)")
-    flight = load_flight(study_dir)
     draws = spec.draw_batch([int(run)], int(st.meta["seed"]))
     out, batch = flight.fly(draws, [int(run)], keep=True)
     got = check_result(int(run), draws[0], out[0], 0.0)
