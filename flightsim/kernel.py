@@ -41,7 +41,8 @@ Order of evaluation inside one derivative call (and why):
  4. force and moment sources, each a function returning a body-frame force and a moment about the centre of
     mass: ``src_aero`` (needs qbar, Mach, alpha, the moving centre of mass), ``src_engine`` per running actuator
     (ambient pressure, its actuator state and mount point), ``src_gravity`` (position, mass);
- 5. sums -> translational and rotational derivatives; actuator and propellant rates.
+ 5. sums -> translational and rotational derivatives; propellant rates (the actuator rates: ``deriv`` only,
+    ``actuator_rates``; the stepper solves the actuator exactly, below).
 Sources never call each other; adding one is one function and one sum in ``deriv_cs``.
 
 Equations: ``r' = v``, ``v' = g(r) + C_IB F_B / m``, ``q' = 0.5 Omega(w) q``,
@@ -119,6 +120,27 @@ YI = {n: i for i, n in enumerate(Y_NAMES)}
 Y_LIGHT = tuple(nm for nm in Y_NAMES if nm not in ("thrust_N", "Fa_x_N", "Fa_y_N", "Fa_z_N", "Ma_x_Nm", "Ma_y_Nm",
                                                    "Ma_z_Nm", "g_down_m_s2", "f_x_m_s2", "f_y_m_s2", "f_z_m_s2"))
 Y_LIGHT_MASK = np.array([nm in Y_LIGHT for nm in Y_NAMES])
+# groups of light channels behind transcendental functions that a light evaluation can skip (want_y = 2 plus the
+# bits of the groups not wanted; ``light_want``): latitude and longitude (two atan2), the angles of attack and
+# sideslip (atan2, asin; the total angle of attack is not in a group), the Euler angles (two atan2, an asin)
+Y_SKIP_GEO, Y_SKIP_AIR, Y_SKIP_EULER = 4, 8, 16
+Y_GROUP = np.array([{"lat_rad": Y_SKIP_GEO, "lon_rad": Y_SKIP_GEO, "alpha_rad": Y_SKIP_AIR, "beta_rad": Y_SKIP_AIR,
+                     "psi_rad": Y_SKIP_EULER, "theta_rad": Y_SKIP_EULER, "phi_rad": Y_SKIP_EULER}.get(nm, 0)
+                    for nm in Y_NAMES], np.int64)
+
+
+def light_want(ycols) -> int:
+    """The want_y of ``deriv_cs`` that evaluates the output channels ycols (indices into Y_NAMES) and as few
+    others as it can: 1 (every channel) if one of them needs a force source, else 2 (``Y_LIGHT``) plus the bit of
+    every group of ``Y_GROUP`` none of them is in (those channels are then left as they were)."""
+    ycols = np.asarray(ycols, np.int64)
+    if not bool(np.all(Y_LIGHT_MASK[ycols])):
+        return 1
+    want = 2
+    for b in (Y_SKIP_GEO, Y_SKIP_AIR, Y_SKIP_EULER):
+        if not bool(np.any(Y_GROUP[ycols] == b)):
+            want += b
+    return want
 
 # hot path (derivative and stepper): compiled without numba's reference-counting runtime (_nrt=False). With it,
 # every array reaching the inlined derivative (through the vehicle/environment tuples and the per-stage argument
@@ -439,7 +461,31 @@ def deriv(t, x, dx, disc, ucmd, pm,
     vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
     et = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p)
     st = deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y, np.full(3 + nE, -1.0))
+    actuator_rates(x, dx, ucmd, ea_f, 13 + nE, ea_i.shape[0])
     return st
+
+
+@njit(inline="always", **KJIT)
+def clip_sym(v, lim):
+    """v clipped to [-lim, lim] (NaN stays NaN): the limited gimbal command of the actuator equation, one source
+    for the equation's rates (``actuator_rates``) and its exact solution (``_actuators_at``)."""
+    if v > lim:
+        v = lim
+    if v < -lim:
+        v = -lim
+    return v
+
+
+@njit(inline="always", **KJIT)
+def actuator_rates(x, dx, ucmd, ea_f, iD, nA):
+    """dx's deflection rows := the actuator equation ``delta' = clip((clip(delta_cmd, +-lim) - delta) / tau,
+    +-rate)`` per actuator (every actuator, running or not) at state x; ucmd (A, 2) the commands, ea_f the
+    actuator table, iD the first deflection row, nA the number of actuators. Only ``deriv`` needs them (the
+    stepper solves the equation exactly, module docstring)."""
+    for a in range(nA):
+        lim = ea_f[a, 4]
+        for k in range(2):
+            dx[iD + 2 * a + k] = clip_sym((clip_sym(ucmd[a, k], lim) - x[iD + 2 * a + k]) / ea_f[a, 5], ea_f[a, 6])
 
 
 @njit(inline="always", **KJIT)
@@ -456,7 +502,8 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     0 wind altitude, 1 Mach, 2 angle of attack, 3 + e propellant of element e; any value is valid, the result
     does not depend on it; -1: none).
     want_y: 0 / False no outputs, 1 / True every output channel into y, 2 only the channels of ``Y_LIGHT``
-    (returns after writing them: dx is then not computed; the other rows of y are left as they were).
+    (returns after writing them: dx is then not computed; the other rows of y are left as they were); 2 plus
+    bits ``Y_SKIP_*``: those of ``Y_LIGHT`` outside the groups of the bits (``Y_GROUP``, ``light_want``).
     """
     mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n = vt
     atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p = et
@@ -574,11 +621,14 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     # thirds of an ascent) and by the outputs
     alpha_t = math.atan2(cross, ub) if (qbar > 0.0 or want_y) else 0.0
 
-    # the output channels that need no force source (Y_LIGHT), here so that want_y = 2 stops after them
+    # the output channels that need no force source (Y_LIGHT), here so that want_y >= 2 stops after them (and
+    # skips the groups of its bits)
     if want_y:
+        wmask = int(want_y)
         y[0] = h
-        y[1] = math.atan2(sl, cl)
-        y[2] = math.atan2(slon, clon)
+        if (wmask & Y_SKIP_GEO) == 0:
+            y[1] = math.atan2(sl, cl)
+            y[2] = math.atan2(slon, clon)
         # Earth-relative velocity in NED
         rvx = vx + om * ry
         rvy = vy - om * rx
@@ -590,8 +640,9 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         y[5] = dx_ * evx + dy_ * evy + dz_ * evz
         y[6] = mach
         y[7] = qbar
-        y[8] = math.atan2(wb, ub)
-        y[9] = math.asin(vb / V) if V > 0.0 else 0.0
+        if (wmask & Y_SKIP_AIR) == 0:
+            y[8] = math.atan2(wb, ub)
+            y[9] = math.asin(vb / V) if V > 0.0 else 0.0
         y[10] = alpha_t if V > 0.0 else 0.0
         y[11] = V
         y[12] = m
@@ -605,19 +656,20 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         nIx, nIy, nIz = cth * nx_ - sth * ny_, sth * nx_ + cth * ny_, nz_
         eIx, eIy, eIz = cth * exx - sth * exy, sth * exx + cth * exy, 0.0
         dIx, dIy, dIz = cth * dx_ - sth * dy_, sth * dx_ + cth * dy_, dz_
-        B00 = C00 * nIx + C01 * nIy + C02 * nIz
-        B01 = C00 * eIx + C01 * eIy + C02 * eIz
-        B02 = C00 * dIx + C01 * dIy + C02 * dIz
-        B12 = C10 * dIx + C11 * dIy + C12 * dIz
-        B22 = C20 * dIx + C21 * dIy + C22 * dIz
-        y[26] = math.atan2(B01, B00)
-        s = -B02
-        if s > 1.0:
-            s = 1.0
-        if s < -1.0:
-            s = -1.0
-        y[27] = math.asin(s)
-        y[28] = math.atan2(B12, B22)
+        if (wmask & Y_SKIP_EULER) == 0:
+            B00 = C00 * nIx + C01 * nIy + C02 * nIz
+            B01 = C00 * eIx + C01 * eIy + C02 * eIz
+            B02 = C00 * dIx + C01 * dIy + C02 * dIz
+            B12 = C10 * dIx + C11 * dIy + C12 * dIz
+            B22 = C20 * dIx + C21 * dIy + C22 * dIz
+            y[26] = math.atan2(B01, B00)
+            s = -B02
+            if s > 1.0:
+                s = 1.0
+            if s < -1.0:
+                s = -1.0
+            y[27] = math.asin(s)
+            y[28] = math.atan2(B12, B22)
         y[30] = rho
         y[31] = p_a
         y[32] = T_K
@@ -625,7 +677,7 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         y[37] = wN
         y[38] = wE
         y[39] = wD
-        if want_y == 2:
+        if wmask >= 2:
             return status
 
     # 4.-6. force and moment sources: each returns its body-frame force [N] and its moment about the centre of
@@ -636,23 +688,12 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
                                                     wx, wy, wz, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, pm,
                                                     work, hint)
     Fx, Fy, Fz, Mx, My, Mz = FAx, FAy, FAz, MAx, MAy, MAz
-    # actuator dynamics (every actuator, running or not): first-order lag with rate limit towards the limited
-    # command (the equation; the RK4 stepper advances it exactly instead, _rk4)
+    # actuator dynamics: not here. Every caller of this function inside the kernel advances (or ignores) the
+    # deflections itself: the RK4 stepper gives each stage and the step's end their exact values
+    # (``_actuators_at``), the output channels and the sequence conditions read no derivative of them. ``deriv``
+    # (the public derivative) adds the equation's rates (``actuator_rates``); here dx's deflection rows are left
+    # as they were.
     nA = ea_i.shape[0]
-    for a in range(nA):
-        lim = ea_f[a, 4]
-        for k in range(2):
-            dc = ucmd[a, k]
-            if dc > lim:
-                dc = lim
-            if dc < -lim:
-                dc = -lim
-            rate = (dc - x[iD + 2 * a + k]) / ea_f[a, 5]
-            if rate > ea_f[a, 6]:
-                rate = ea_f[a, 6]
-            if rate < -ea_f[a, 6]:
-                rate = -ea_f[a, 6]
-            dx[iD + 2 * a + k] = rate
     thrust_tot = 0.0
     for a in range(nA):
         g = ea_i[a]
@@ -773,12 +814,8 @@ def _actuators_at(xi, xt, iD, nA, ea_f, uc, s):
             tau_m = tau
             decay = math.exp(-s / tau)
         for k in range(2):
-            dc = uc[a, k]
-            if dc > lim:
-                dc = lim
-            if dc < -lim:
-                dc = -lim
-            xt[iD + 2 * a + k] = actuator_exact(xi[iD + 2 * a + k], dc, s, tau, ea_f[a, 6], decay)
+            xt[iD + 2 * a + k] = actuator_exact(xi[iD + 2 * a + k], clip_sym(uc[a, k], lim), s, tau, ea_f[a, 6],
+                                                decay)
 
 
 @njit(inline="always", **KJIT)
@@ -1332,9 +1369,10 @@ def outputs_of(idx, k, dt, x, disc, ucmd, pm, y, light,
                mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
     """``outputs`` of the trajectories idx only (the compiled executive: the runs still flying; the rows of the
-    others are left as they were, nothing reads them); light: only the channels of ``Y_LIGHT`` (the others left
-    as they were: the caller records none of them)."""
-    want = 2 if light else 1
+    others are left as they were, nothing reads them); light: False / 0 every channel, True only the channels of
+    ``Y_LIGHT`` (the others left as they were: the caller records none of them), or an integer >= 2: that want_y
+    of ``deriv_cs`` (``light_want``)."""
+    want = light if light > 1 else (2 if light else 1)
     sc = _scratch(x, ae_mach)
     for jj in range(idx.shape[0]):
         _outputs_one(idx[jj], k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach,
@@ -1346,7 +1384,7 @@ def outputs_of(idx, k, dt, x, disc, ucmd, pm, y, light,
 def outputs_of_parallel(idx, k, dt, x, disc, ucmd, pm, y, light,
                         mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                         atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
-    want = 2 if light else 1
+    want = light if light > 1 else (2 if light else 1)
     for jj in prange(idx.shape[0]):
         sc = _scratch(x, ae_mach)
         _outputs_one(idx[jj], k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach,

@@ -144,7 +144,8 @@ def test_light_outputs_are_the_full_outputs_columns():
     w_alt, w_ne, w_n = _pack_winds([None], 1)
     pm = run_parameters(s.sim.vehicle, 1)[0]
     out = {}
-    for want in (1, 2):
+    skip_all = 2 + K.Y_SKIP_GEO + K.Y_SKIP_AIR + K.Y_SKIP_EULER
+    for want in (1, 2, skip_all):
         y = np.full(K.NY, -7.0)
         K.deriv(5.0, res.final_x[0].copy(), np.empty(s.sim.nx), np.array([0, 0, 0, 1], np.int64), np.zeros((1, 2)),
                 pm, veh["mp_bp"], veh["mp_rows"], veh["mp_n"], veh["eg_i"], veh["eg_f"], veh["ea_i"], veh["ea_f"],
@@ -155,6 +156,28 @@ def test_light_outputs_are_the_full_outputs_columns():
     m = K.Y_LIGHT_MASK
     assert out[1][m].tolist() == out[2][m].tolist() and out[1][7] > 0.0       # flying in the air: qbar > 0
     assert np.all(out[2][~m] == -7.0) and np.all(out[1][~m] != -7.0)
+    # the light evaluation without its three skippable groups (latitude/longitude, alpha/beta, Euler angles):
+    # the other light channels bit for bit, the skipped ones left as they were
+    g = K.Y_GROUP != 0
+    assert sorted(np.array(K.Y_NAMES)[g]) == ["alpha_rad", "beta_rad", "lat_rad", "lon_rad", "phi_rad", "psi_rad",
+                                              "theta_rad"]
+    assert out[skip_all][m & ~g].tolist() == out[1][m & ~g].tolist()
+    assert np.all(out[skip_all][g | ~m] == -7.0) and np.all(out[1][g] != -7.0)
+
+
+def test_light_want_skips_only_the_groups_nothing_recorded_needs():
+    """flightsim.kernel.light_want: every channel (1) when a recorded channel needs a force source; else the
+    light evaluation (2) plus the bit of each skippable group with no recorded channel (the Monte Carlo's record:
+    all three)."""
+    from flightsim import kernel as K
+    from runs.wiring.mc_ascent import METRIC_OUTPUTS
+    cols = lambda *names: [K.YI[n] for n in names]
+    assert K.light_want(cols("alt_m", "thrust_N")) == 1
+    assert K.light_want(cols(*METRIC_OUTPUTS)) == 2 + K.Y_SKIP_GEO + K.Y_SKIP_AIR + K.Y_SKIP_EULER
+    assert K.light_want(cols("alt_m", "lat_rad")) == 2 + K.Y_SKIP_AIR + K.Y_SKIP_EULER
+    assert K.light_want(cols("beta_rad", "theta_rad")) == 2 + K.Y_SKIP_GEO
+    assert K.light_want(cols("lon_rad", "alpha_rad", "phi_rad")) == 2
+    assert K.light_want([]) == 2 + K.Y_SKIP_GEO + K.Y_SKIP_AIR + K.Y_SKIP_EULER
 
 
 

@@ -217,6 +217,44 @@ def test_control_block_zero_error_on_the_commanded_attitude(model):
     assert np.max(np.abs(C.attitude_errors_s(nav, onb, cmd, az, True))) < 1e-12
 
 
+def test_control_block_reads_the_onboard_trim_and_gives_the_same_commands(model):
+    """The onboard block hands its trim of this frame's thrust lines to the control block (onb.trim_ok,
+    trim_d, trim_b): exactly ``pitch_trim_s`` of the lines in its message, and the control block's deflections
+    and integrators are bit for bit those it computes without them (trim_ok False: it solves the trim itself).
+    A wrong trim handed over changes the command (the block does read it)."""
+    tab = pack_onboard(model)
+    po = onboard_params(model, True).view(np.recarray)[0]
+    s_onb = MSG.record(ONB_STATE)
+    nav, onb, est, cmd = (MSG.record(d) for d in (MSG.NAV, MSG.ONBOARD, MSG.EST, MSG.CMD))
+    A_ = model.n_act
+    d_meas = np.full((A_, 2), 0.3 * DEG)
+    onboard(po, s_onb, tab, 30.0, True, 0.1, 8000.0, d_meas, d_meas, np.ones(model.n_groups, bool), onb, np.zeros(3))
+    assert onb.trim_ok
+    assert (onb.trim_d, onb.trim_b) == C.pitch_trim_s(onb.thrust, onb.dx, onb.dz, onb.cant, onb.n_act)
+    th = 80 * DEG
+    CBN = np.array([[math.cos(th), 0.0, -math.sin(th)], [0.0, 1.0, 0.0], [math.sin(th), 0.0, math.cos(th)]])
+    nav.C_BN[:] = CBN
+    nav.C_BI[:] = CBN
+    cmd.phase, cmd.theta_cmd, cmd.e_pitch, cmd.w_ff = 3.0, 79 * DEG, 0.5 * DEG, 0.01
+    est.w_hat[:] = (0.001, -0.002, 0.003)
+    pc = C.control_params(C.AttitudeGains(), 0.0).view(np.recarray)[0]
+    out = {}
+    for case in ("onboard", "solved", "wrong"):
+        oa = np.zeros(1, MSG.ONBOARD)
+        oa[0] = onb
+        o = oa.view(np.recarray)[0]
+        if case == "solved":
+            o.trim_ok = False
+        elif case == "wrong":
+            o.trim_d = onb.trim_d + 0.01
+        sc = MSG.record(C.CTRL_STATE)
+        delta = np.zeros((A_, 2))
+        r = C.control(pc, sc, tab, 30.0, 0.1, nav, o, est, cmd, delta)
+        out[case] = (r, delta.tolist(), sc.integ.tolist())
+    assert out["onboard"] == out["solved"]
+    assert out["wrong"][1] != out["solved"][1]
+
+
 @njit
 def _user_steering(p, s, ts, nav, est, up, ux, cmd):
     """A user's block: the project's steering law, and a count of its calls in the user state."""

@@ -406,8 +406,7 @@ class Study:
         interrupted = None
         try:
             if pending:
-                bs = self._batch_size(len(pending))
-                tasks = [_Task(tuple(pending[k:k + bs])) for k in range(0, len(pending), bs)]
+                tasks = [_Task(tuple(b)) for b in self._batches(pending)]
                 if self.scheduler is not None:
                     self._run_dask(tasks, sink)
                 elif self.workers == 0:
@@ -470,6 +469,22 @@ class Study:
                 "spec_source": getattr(self.spec, "source", ""), "units": units,
                 "flight_fn": getattr(self.flight_fn, "__qualname__", type(self.flight_fn).__qualname__),
                 "timeout_s": self.timeout_s, "created": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+
+    def _batches(self, pending: list) -> list:
+        """The pending runs in batches of ``_batch_size``, in run order; with two or more workers (a pool or Dask)
+        and batches of at least 8 runs, the last ``workers`` batches are each split in two halves, so that the
+        workers finish nearer together (the tail of a study where one worker flies its last batch while the
+        other waits; about 1 s of the 20 s of a 1,000-run study with batches of 125). A run's result does not
+        depend on its batch (``flightsim.study.worker.run_batch``), so neither do the study's records."""
+        bs = self._batch_size(len(pending))
+        batches = [pending[k:k + bs] for k in range(0, len(pending), bs)]
+        w = max(1, self.workers or 1)
+        if w >= 2 and bs >= 8 and len(batches) > w:
+            tail = [r for b in batches[-w:] for r in b]
+            batches = batches[:-w]
+            h = math.ceil(len(tail) / (2 * w))
+            batches += [tail[k:k + h] for k in range(0, len(tail), h)]
+        return batches
 
     def _batch_size(self, n_pending: int) -> int:
         if self.batch_size is not None:

@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from flightsim.errors import check_range
+from gnc.fsw.messages import G_MAX
 from gnc.scalar import clip as _clip, lowpass_rate as _lowpass_rate, sign as _sign
 
 JIT = dict(cache=True, nogil=True, fastmath=False)
@@ -68,24 +69,35 @@ class AttitudeGains:
 CTRL_PARAMS = np.dtype([("K_N", "f8", (3,)), ("K_P", "f8", (3,)), ("K_I", "f8", (3,)), ("w_max", "f8", (3,)),
                         ("pt_t0", "f8"), ("pt_ramp", "f8"), ("pt_g", "i8"), ("pt_dpost", "f8"),
                         ("p4_thrust", "b1"), ("az", "f8"), ("u_rate", "f8"), ("u_acc", "f8"), ("ma_ff", "f8"),
-                        ("ma_tau", "f8")], align=True)
+                        ("ma_tau", "f8"), ("caz", "f8"), ("saz", "f8")], align=True)
 """Control parameters: gains per axis (roll, pitch, yaw), separation pre-trim (start [s], ramp [s], fixed group,
 post-separation deflection [rad]; start +inf: none), phase-4 pointing of the trimmed thrust axis (else body x),
 launch azimuth [rad] (the heading the attitude loop holds in phases 1-3); phase-4 engagement
 (``blend_direction_s``): limit of the turn rate of the commanded thrust direction [rad/s] and of its angular
 acceleration [rad/s^2] (inf: none); the aerodynamic-moment feed-forward of the pitch trim (``aero_trim_s``): its
-fraction (0: none) and the time constant of its low-pass [s]."""
+fraction (0: none) and the time constant of its low-pass [s]; the cosine and sine of the azimuth (``cos_sin_s``,
+the compiled functions of the frame: the same values it would compute every frame)."""
+
+
+@njit(**JIT)
+def cos_sin_s(x):
+    """``(cos x, sin x)``, compiled (the parameters' values equal those the compiled blocks compute)."""
+    return math.cos(x), math.sin(x)
 
 CTRL_STATE = np.dtype([("integ", "f8", (3,)), ("u_cmd", "f8", (3,)), ("u_valid", "b1"), ("u_w", "f8"),
                        ("yr", "f8"), ("yr_w", "f8"), ("k_roll", "f8"), ("bz_x", "f8"), ("bl_x", "f8"),
-                       ("bz_on", "b1"), ("ma_x", "f8")],
+                       ("bz_on", "b1"), ("ma_x", "f8"),
+                       ("sc_K", "f8", (3, 3)), ("sc_w", "f8", (36,)), ("sc_g2", "f8", (4, G_MAX, 2)),
+                       ("sc_u", "f8", (3,))],
                       align=True)
 """PI integrators (roll, pitch, yaw) [rad s]; the rate-limited phase-4 thrust direction flown (ECI unit
 vector), set, its turn rate [rad/s]; the yaw offset of the sideslip relief flown [rad] and its rate [rad/s]
 (``yaw_relief_s``); the roll scale of the last allocation (``roll_scale_s``; 1: roll not given up); the
 low-passed sideslip of the azimuth-hold attitude and of its limit [rad] (the states of their band-limited rates,
 ``yaw_relief_step_s``) and whether they are set; the low-passed estimated aerodynamic pitch moment [N m]
-(``aero_trim_s``)."""
+(``aero_trim_s``). Then the control block's scratch (``sc_``: the commanded attitude matrix, the allocation's
+work, the per-line commands, the phase-4 direction): written before it is read in every frame, no state; kept
+in the record so that the compiled block allocates nothing per frame."""
 
 
 def control_params(gains: "AttitudeGains", azimuth_rad: float, pretrim: tuple = (), p4_thrust: bool = True,
@@ -104,6 +116,7 @@ def control_params(gains: "AttitudeGains", azimuth_rad: float, pretrim: tuple = 
     p["ma_ff"], p["ma_tau"] = aero_ff, aero_ff_tau_s
     p["u_rate"], p["u_acc"] = u_rate_rad_s, u_acc_rad_s2
     p["az"] = azimuth_rad
+    p["caz"], p["saz"] = cos_sin_s(float(azimuth_rad))
     p["K_N"], p["K_P"], p["K_I"], p["w_max"] = gains.K_N, gains.K_P, gains.K_I, gains.w_max
     p["pt_t0"] = pretrim[0] if pretrim else math.inf
     p["pt_ramp"] = pretrim[1] if pretrim else 1.0
@@ -434,7 +447,7 @@ def attitude_errors_s(nav, onb, cmd, az, p4_thrust):
 
 
 @njit(**JIT)
-def attitude_errors_w(nav, onb, cmd, az, p4_thrust, K):
+def attitude_errors_w(nav, onb, cmd, az, p4_thrust, K, caz=math.nan, saz=0.0):
     """Body-axis attitude errors (roll, pitch, yaw) [rad]: roll and yaw against (launch azimuth, theta_cmd +
     eps_T, roll 0) with the pitch error from guidance; or, with ``cmd.steer_dir`` (phase 4), those that turn the
     trimmed thrust axis (the body x axis if not p4_thrust) onto cmd.u_I with the body y axis horizontal. The
@@ -444,12 +457,12 @@ def attitude_errors_w(nav, onb, cmd, az, p4_thrust, K):
 
     Arguments: nav (gnc.fsw.messages.NAV: C_BI, C_BN), onb (ONBOARD: eps_T), cmd (CMD: e_pitch, theta_cmd,
     steer_dir, u_I) messages; az the launch azimuth [rad]; p4_thrust as in control_params; K (3,3) scratch (the
-    commanded attitude matrix).
+    commanded attitude matrix); caz, saz the cosine and sine of az if the caller has them (NaN: computed here).
     """
     CBN = nav.C_BN
     if not cmd.steer_dir:
         thc = cmd.theta_cmd + onb.eps_T
-        cps, sps = math.cos(az), math.sin(az)
+        cps, sps = (math.cos(az), math.sin(az)) if math.isnan(caz) else (caz, saz)
         cth, sth = math.cos(thc), math.sin(thc)
         # C_cmd = R2(thc) R3(az) (roll 0)
         K[0, 0], K[0, 1], K[0, 2] = cth * cps, cth * sps, -sth
@@ -498,7 +511,7 @@ def control_law(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0
 
 @njit(**JIT)
 def control_law_w(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0, J1, J2, wh, delta_out, dy_,
-                  gr_, w, g2, w_ff_yaw=0.0, Jxz=0.0, M_ff=0.0, a_ff=0.0):
+                  gr_, w, g2, w_ff_yaw=0.0, Jxz=0.0, M_ff=0.0, a_ff=0.0, trim_d=math.nan, trim_b=0.0):
     """PI attitude loop and rate loop scheduled on K_v (``b_y/J_yy``), trim of the asymmetric thrust, control
     allocation to the G thrust lines (actuators: one per engine, or a lumped group), separation pre-trim (from
     ``p.pt_t0``), gimbal limits (G,) [rad] and anti-windup, for body errors e [rad] and pitch feed-forward w_ff
@@ -529,8 +542,13 @@ def control_law_w(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, 
     moment feed-forward, ``aero_trim_s``; 0: none): the pitch command is ``delta_trim + (J_yy wdot_y - M_ff)/b_y``;
     a_ff [rad/s^2] the commanded pitch acceleration fed forward (the kick's and the blends', ``cmd.a_ff``):
     ``wdot_y = K_N (w_c - w_hat) + a_ff``, so the rate loop does not lag a changing rate by wdot/K_N.
+    trim_d, trim_b: ``pitch_trim_s(T, dxg, dzg, cant, G)`` if the caller has it (the onboard block's of this
+    frame, ``onb.trim_ok``); NaN: solved here.
     """
-    d_trim, b_y = pitch_trim_s(T, dxg, dzg, cant, G)
+    if math.isnan(trim_d):
+        d_trim, b_y = pitch_trim_s(T, dxg, dzg, cant, G)
+    else:
+        d_trim, b_y = trim_d, trim_b
     wdc0, ii0 = pi_rate_s(e0, 0.0, s.integ[0], wh[0], p.K_P[0], p.K_I[0], p.K_N[0], dt, p.w_max[0])
     wdc1, ii1 = pi_rate_s(e1, w_ff, s.integ[1], wh[1], p.K_P[1], p.K_I[1], p.K_N[1], dt, p.w_max[1])
     wdc1 += a_ff
@@ -675,14 +693,14 @@ def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
     written.
     """
     if cmd.steer_dir and p.u_rate < math.inf:
-        u = np.empty(3)
+        u = s.sc_u
         blend_direction_s(p, s, dt, nav, onb, cmd.u_I, u)
         cmd.u_I[0], cmd.u_I[1], cmd.u_I[2] = u[0], u[1], u[2]
-    # the scratch of the attitude errors and the control law (one allocation each, not one per array inside)
-    K = np.empty((3, 3))
-    w = np.empty(36)
-    g2 = np.empty((4, max(onb.n_act, 1), 2))
-    e0, e1, e2_ = attitude_errors_w(nav, onb, cmd, p.az, p.p4_thrust, K)
+    # the scratch of the attitude errors and the control law: the state record's (no allocation per frame)
+    K = s.sc_K
+    w = s.sc_w
+    g2 = s.sc_g2
+    e0, e1, e2_ = attitude_errors_w(nav, onb, cmd, p.az, p.p4_thrust, K, p.caz, p.saz)
     # the sideslip relief: a yaw offset on the azimuth-hold yaw error, its rate fed forward to the yaw rate loop
     yr, w_ff_yaw = yaw_relief_step_s(s, cmd, e2_, dt)
     e2_ += yr
@@ -692,7 +710,8 @@ def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
     d_trim, _b, _w, sat_p = control_law_w(p, s, tab.acts[:, 5], ts, dt, e0, e1, e2_, cmd.w_ff, onb.thrust, onb.dx,
                                           onb.dz, onb.cant, onb.n_act, onb.J[0], onb.J[1], onb.J[2], est.w_hat,
                                           delta_out, onb.dy, onb.act_g, w, g2, w_ff_yaw, onb.Jxz, M_ff,
-                                          cmd.a_ff if not cmd.steer_dir else 0.0)
+                                          cmd.a_ff if not cmd.steer_dir else 0.0,
+                                          onb.trim_d if onb.trim_ok else math.nan, onb.trim_b)
     return d_trim, sat_p
 
 

@@ -260,11 +260,14 @@ thrust_ref: report the attitude of the trimmed thrust resultant (eps_T), else 0;
 [frames], clock backup after the nominal time [s]; number of actuators (gimbals)."""
 
 ONB_STATE = np.dtype([("d_prev", "f8", (G_MAX, 2)), ("a_prev", "f8"), ("a_prev2", "f8"), ("a_ref", "f8"),
-                      ("a_sum", "f8"), ("n_sum", "i8"), ("n_low", "i8"), ("sep", "b1"), ("t_sep", "f8")],
+                      ("a_sum", "f8"), ("n_sum", "i8"), ("n_low", "i8"), ("sep", "b1"), ("t_sep", "f8"),
+                      ("sc_buf", "f8", (11,))],
                       align=True)
 """Measured deflections of the previous frame (for the frame average of the actuator model); separation
 detector (``separation_detect_s``): sensed acceleration of the two previous frames, the level before the drop and
-the sum of the frames since [m/s^2], their number, frames below the threshold, separation detected, its time [s]."""
+the sum of the frames since [m/s^2], their number, frames below the threshold, separation detected, its time [s];
+the block's scratch (``sc_buf``: the mass-schedule row and the atmosphere, written before they are read in every
+frame, so that the compiled block allocates nothing per frame)."""
 
 
 def pack_onboard(md: "OnboardModel") -> OnboardTables:
@@ -539,7 +542,7 @@ def onboard(p, s, tab, ts, first, dt, alt, delta_meas, delta_cmd_prev, engine_on
     onb.sep_event = separation_detect_s(p, s, ts, first, dt, dv_I)
     onb.separated = s.sep
     onb.t_sep = s.t_sep if s.sep else math.nan
-    buf = np.empty(11)           # the mass-schedule row [0:8] and the atmosphere [8:11]: one allocation
+    buf = s.sc_buf               # the mass-schedule row [0:8] and the atmosphere [8:11] (scratch, no allocation)
     row = buf[0:8]
     if s.sep:
         it = mass_row_s(tab.mass_sep, p.dt_tab, ts, row)
@@ -611,6 +614,8 @@ def onboard(p, s, tab, ts, first, dt, alt, delta_meas, delta_cmd_prev, engine_on
     onb.M_thr[0], onb.M_thr[1], onb.M_thr[2] = Mtx, Mty, Mtz
     if p.thrust_ref:
         d_tr, _b = pitch_trim_s(onb.thrust, onb.dx, onb.dz, onb.cant, G)
+        # the control block's trim of the same lines this frame (it reads them instead of solving again)
+        onb.trim_ok, onb.trim_d, onb.trim_b = True, d_tr, _b
         sn_ = 0.0
         cs_ = 0.0
         e_l, s_e, c_e = math.nan, 0.0, 0.0
@@ -624,6 +629,7 @@ def onboard(p, s, tab, ts, first, dt, alt, delta_meas, delta_cmd_prev, engine_on
         onb.eps_T = math.atan2(sn_, max(cs_, 1.0))
     else:
         onb.eps_T = 0.0
+        onb.trim_ok = False
 
 
 def actuator_frame_average(d0, c, d_end, tau, rate, T: float, n_sub: int = N_SUB):

@@ -6,7 +6,8 @@ runs, in the order of the Python executive (``flightsim.sim``'s module docstring
 
 1. the 6DOF kernel's advance of the running trajectories (``flightsim.kernel.advance_serial`` / ``_parallel``);
 2. the output channels of the runs still flying (``flightsim.kernel.outputs_of``; only up to the channels that
-   need no force source, ``flightsim.kernel.Y_LIGHT``, when the record holds no other);
+   need no force source, ``flightsim.kernel.Y_LIGHT``, when the record holds no other, and without the groups of
+   those, ``flightsim.kernel.Y_GROUP``, it records none of);
 3. the sensor model: ideal (a copy of the truth) or ``flightsim.sensors.platform_measure`` (``PlatformIMU``);
 4. the flight software: ``gnc.fsw.compiled_frame.frame_pre``, the PEG cycle of ``gnc.fsw.full_ascent.PegPhase4``
    (``_peg4_frame``: sensed acceleration, PEG frame driver, cutoff latch), ``frame_post``;
@@ -46,7 +47,6 @@ SENS_PLATFORM = 1
 # the engine's own state (int64 array est): first frame, highest phase, runs with a latched cutoff, noise row
 E_FIRST, E_NPEND, E_NOISE_J, E_NOISE_B, E_N = 0, 1, 2, 3, 4
 _IT_E_PITCH, _IT_PHASE = FK.IT["e_pitch_rad"], FK.IT["phase"]
-_Y_LIGHT = K.Y_LIGHT_MASK          # (NY,) bool: the output channels that need no force source
 
 
 @njit(cache=True, nogil=True)
@@ -68,7 +68,7 @@ def attitude_monitor(t, e_pitch, phase, bound, att_max, t_att):
 
 @njit(cache=True, nogil=True)
 def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, karg, oarg, rec_t, rec_x, rec_y,
-            xcols, ycols, rec_tel, tel_src, bad, stop_new, src,
+            xcols, ycols, want_y, rec_tel, tel_src, bad, stop_new, src,
             sens_kind, s_mis, s_gb, s_walk, s_ab, s_sf, s_gsf, s_gmis, s_carry, s_par, s_blk,
             q_m, dv_m, dth_m, tq, tdv, tdth, dl_m, on_m,
             P, S, M, tab, up, ux, delta, cmd_on, tele, ext, uext, prof_t, prof_p, fsw_f, tc_b,
@@ -97,11 +97,10 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
     idx = np.nonzero(alive)[0]
     ncol = tel_src.shape[0]
     nxc, nyc = xcols.shape[0], ycols.shape[0]
-    # a record of output channels that need no force source evaluates the derivative only up to them
-    light = True
-    for c in range(nyc):
-        if not _Y_LIGHT[ycols[c]]:
-            light = False
+    # a record of output channels that need no force source evaluates the derivative only up to them, and
+    # skips the groups of them it does not record: want_y = flightsim.kernel.light_want(ycols), from the caller
+    # (outputs_of's light: 0 every channel, else that want_y)
+    light = want_y if want_y >= 2 else 0
     while True:
         if stage == 0 or stage == 2:         # 2: the first frame, at t0 (no advance before it)
             if noisy and est[E_NOISE_J] >= est[E_NOISE_B]:
@@ -404,7 +403,8 @@ class CompiledLoop:
         else:
             sens = self._sens
         _frames(ctl, fl, self.est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, karg, oarg, rec_t, rec_x,
-                rec_y, xcols, ycols, rec_tel, self.tel_src, bad, stop_new, self.src, self.sens_kind, *sens, self.q_m, self.dv_m,
+                rec_y, xcols, ycols, K.light_want(ycols), rec_tel, self.tel_src, bad, stop_new, self.src,
+                self.sens_kind, *sens, self.q_m, self.dv_m,
                 self.dth_m, self.tq, self.tdv, self.tdth, self.dl_m, self.on_m, atm._P, atm._S, atm._M, atm.tables,
                 atm._up, atm._ux, atm._delta, atm._on_all, atm._tele, atm._ext, atm._uext, self.prof_t, self.prof_p,
                 self.fsw_f, self.tc_b, *self._peg_args(), *self.mon)

@@ -49,8 +49,12 @@ ONBOARD = _dt([
     ("separated", "b1"), ("t_sep", "f8"),                     # booster separation detected, its time [s]
     ("sep_event", "b1"),                                      # detected in this frame
     ("Jxz", "f8"),                                            # scheduled product of inertia J_xz [kg m^2]
+    ("trim_ok", "b1"), ("trim_d", "f8"), ("trim_b", "f8"),    # pitch_trim_s of these lines, set: (delta, b_y)
 ])
-"""Onboard model at the navigated state (block ``onboard``)."""
+"""Onboard model at the navigated state (block ``onboard``). trim_ok, trim_d, trim_b: the trim of this frame's
+thrust lines (``gnc.control.attitude.pitch_trim_s`` of thrust, dx, dz, cant, n_act), which the control block reads
+instead of solving it again; a block that fills the message without it leaves trim_ok False (a block that changes
+the lines after the project's onboard block must set it False)."""
 
 AIR = _dt([
     ("F_aero", "f8", (3,)),                     # estimated aerodynamic force, body [N]

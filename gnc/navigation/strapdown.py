@@ -83,9 +83,12 @@ NAV_PARAMS = np.dtype([("a", "f8"), ("e2", "f8"), ("f", "f8"), ("mu", "f8"), ("j
 """Navigation parameters: ellipsoid a [m], e2, f; mu [m^3/s^2], J2, omega [rad/s]; cos/sin of the launch azimuth;
 altitude of the pad alt0 [m] (for the height of rise)."""
 
-NAV_STATE = np.dtype([("r", "f8", (3,)), ("v", "f8", (3,)), ("C_prev", "f8", (3, 3)), ("has_prev", "b1")],
+NAV_STATE = np.dtype([("r", "f8", (3,)), ("v", "f8", (3,)), ("C_prev", "f8", (3, 3)), ("has_prev", "b1"),
+                      ("sc_Cn", "f8", (3, 3))],
                      align=True)
-"""Navigation state: inertial r [m], v [m/s]; attitude DCM of the previous frame."""
+"""Navigation state: inertial r [m], v [m/s]; attitude DCM of the previous frame; the block's scratch (``sc_Cn``:
+the local NED frame, written before it is read in every frame, so that the compiled block allocates nothing per
+frame)."""
 
 
 def nav_params(earth: "NavEarth", azimuth_rad: float, alt0_m: float = 0.0) -> np.ndarray:
@@ -226,7 +229,7 @@ def navigate(p, s, t, dt, q, dv, nav):
     s.has_prev = True
     rx, ry, rz = s.r[0], s.r[1], s.r[2]
     vx, vy, vz = s.v[0], s.v[1], s.v[2]
-    Cn = np.empty((3, 3))
+    Cn = s.sc_Cn                 # scratch (no allocation per frame)
     alt = ned_s(p, t, rx, ry, rz, Cn)
     om = p.omega
     vrx = vx - (-om * ry)
