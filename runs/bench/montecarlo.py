@@ -151,7 +151,11 @@ def compare(dir_a, dir_b) -> dict:
                   "max": [float(np.nanmax(x)), float(np.nanmax(y))]}
     for k in ("outcome", "failure_class"):
         if k in a and k in b:
-            out[f"{k}_differs"] = int((a[k].astype(str) != b[k].astype(str)).sum())     # NaN reads "nan" on both
+            # an empty cell (NaN) is the empty text on both sides (pandas keeps NaN through astype(str), and NaN
+            # != NaN would count every run without a failure class as a difference)
+            ta = a[k].astype(object).where(a[k].notna(), "").astype(str)
+            tb = b[k].astype(object).where(b[k].notna(), "").astype(str)
+            out[f"{k}_differs"] = int((ta != tb).sum())
     return out
 
 
