@@ -126,6 +126,7 @@ CASES = [
     (["design", "--dt", "5"], ["--dt", "5.0", "[0.1, 1]"]),
     (["design", "--wind-scale", "-0.6"], ["--wind-scale"]),
     (["design", "--wind-profile", "van96"], ["--wind-profile", "van96"]),
+    (["design", "--tracking", "--step-law"], ["--step-law", "--tracking"]),
     (["replan", "--qalpha-min", "5000"], ["--qalpha-max", "--qalpha-min"]),
     (["replan", "--times", "-1"], ["--times", "-1.0"]),
     (["replan", "--design-shape", "88", "14", "45"], ["--design-shape ALPHA_2", "45"]),

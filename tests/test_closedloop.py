@@ -84,12 +84,14 @@ class HoldThenCut:
 
 
 def test_injected_phase4_flies_and_is_judged():
-    f = build_ascent(AscentSetup(record_dt=0.5), FlightSoftwareChoices(phase4=HoldThenCut(7000.0))).fly()
+    # (thrust along the inertial velocity from PEG engagement is a gravity turn at the core's T/W of ~0.85: from the
+    # default shape's path it peaks at 6.6 km/s and falls back, so the cut is at 5 km/s, reached at 355 s)
+    f = build_ascent(AscentSetup(record_dt=0.5), FlightSoftwareChoices(phase4=HoldThenCut(5000.0))).fly()
     s = f.summary
     sp = np.sqrt(sum(f.result[k][0] ** 2 for k in ("vx_m_s", "vy_m_s", "vz_m_s")))
     assert s.status == "stopped by flight software" and math.isfinite(s.meco_s)
-    assert sp[np.isfinite(sp)][-1] == pytest.approx(7000.0, abs=30.0)    # cut within a frame (~0.5 m/s^2 x 0.1 s x g's)
-    assert not s.reached_orbit and math.isnan(s.on_orbit_mass_kg) and s.failure       # 7 km/s is suborbital
+    assert sp[np.isfinite(sp)][-1] == pytest.approx(5000.0, abs=30.0)    # cut within a frame (~0.5 m/s^2 x 0.1 s x g's)
+    assert not s.reached_orbit and math.isnan(s.on_orbit_mass_kg) and s.failure       # 5 km/s is suborbital
 
 
 def test_mass_properties_at_events():

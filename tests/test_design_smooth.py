@@ -13,12 +13,14 @@ from gnc.planning import predictive as P
 from gnc.planning.design import DesignProblem, design_trajectory
 from gnc.planning.optimizer import hessian_preconditioner, minimize_cg
 
-# `flightsim design --wind-scale 0.6 --qalpha-limit 2750` with the calibrated mass budget (issue 20), PEG engaged by
+# The unbounded optimum of the like-for-like design model (`flightsim design --wind-scale 0.6 --qalpha-limit 2750
+# --q-end-max 1e5`, i.e. without the mission's Q_end bound) with the calibrated mass budget (issue 20), PEG engaged by
 # the mission's rule (separation + 5 s), the flight software's thrust-offset trim in phases 1-2, at the mission's
 # designed launch azimuth (186.2 deg), the flight software's alpha cap around booster separation, the mission's
-# flight performance reserve (payload 3,000 lb lighter, vehicles.loader.load_vehicle_for_mission): 159,716 kg
-# (without the reserve the optimum was 85.537 / 8.397 / 14.984 deg, 159,770 kg)
-X_OPT = np.array([85.10289760588941, 8.620075940437118, 14.990653488968187]) * DEG
+# flight performance reserve (payload 3,000 lb lighter, vehicles.loader.load_vehicle_for_mission) and the blends of
+# the flight software's default law (the tracking set: 4 s kick end, 10 s separation-cap entry): 159,457 kg, alpha_2
+# on the flight software's 15 deg cap (with the former step law: 85.103 / 8.620 / 14.991 deg, 159,716 kg)
+X_OPT = np.array([84.82302461448597, 9.299826265594154, 15.0]) * DEG
 
 
 @pytest.fixture(scope="module")
@@ -67,15 +69,19 @@ def test_events_fall_on_step_boundaries(thesis_problem):
 def test_bucket_law_is_the_flight_softwares(thesis_problem):
     # alpha_2 < alpha_1: after Q-alpha limiting begins the flight software (ga.alpha_primary_s, the one source)
     # keeps asking for alpha_1 (so the limit flies) until Q has passed its maximum, then alpha_2
+    # (the law as steps, gnc.guidance.atmospheric.STEP_LAW: the kick end and the separation cap entered at once; the
+    # blends of the default law are checked in tests/test_predictive.py and tests/test_atmospheric_guidance.py)
+    from runs.commands.design import build_model
+    step = DesignProblem(build_model(wind_scale=0.6, tracking=False), "bucket", 2750 * PSF_DEG, t_kick_s=8.0)
     x = np.array([84.0, 10.5, 3.0]) * DEG
-    tr = thesis_problem.evaluate(x[None], record=True).trajectory(0)
+    tr = step.evaluate(x[None], record=True).trajectory(0)
     k3 = np.flatnonzero(tr["phase"] == 3)
     q = tr["qbar_Pa"][k3]
     a = tr["alpha_rad"][k3]
-    alim = np.minimum(thesis_problem.qalpha_limit_Pa_rad / q, 30 * DEG)
+    alim = np.minimum(step.qalpha_limit_Pa_rad / q, 30 * DEG)
     # the flight software's cap around booster separation (1 deg from 8 s before the nominal separation to PEG
     # engagement 5 s after it), as gnc.guidance.atmospheric applies it to alpha_lim
-    m = thesis_problem.model
+    m = step.model
     t3 = tr["t_s"][k3]
     assert m.sep_window_s == pytest.approx((138.152 - 8.0, 138.152 + 5.0), abs=1e-3)
     win = (t3 >= m.sep_window_s[0] - 1e-9) & (t3 < m.sep_window_s[1] - 1e-9)
@@ -160,12 +166,10 @@ def test_site_radius_is_the_sixdof_sites():
     assert site_geocentric_radius(lat) == pytest.approx(6_371_270.31, abs=0.05)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 20: the 6DOF flying the design carries 1.12 % less than predicted "
-                   "(157,921 against 159,716 kg, with the flight performance reserve; 1.36 % without it). Its attitude loop flies 0.16-0.40 deg more angle of attack than "
-                   "commanded at 20-40 s (the integrator's overshoot after the step at the end of the kick, and "
-                   "the PI loop's ramp error (dM_a/dt) / (J K_N K_I) against the rising aerodynamic moment), and "
-                   "the gravity turn grows the lofting. The model has no such error. Flown at the previous optimum "
-                   "84.62 / 8.86 / 14.73 deg the same model is within -0.14 % (README, trajectory design)")
+@pytest.mark.xfail(strict=True, reason="issue 20: the 6DOF flying the design carries 0.55 % less than predicted "
+                   "(158,581 against 159,457 kg, with the flight performance reserve and the flight software's "
+                   "default law, the tracking set; 1.12 % with the former step law). What is left is made in the "
+                   "kick and its blend (0-22 s) and while Q-alpha limiting holds (35-60 s): README, trajectory design")
 def test_like_for_like_prediction_matches_the_sixdof(lfl_problem):
     # issue 17.1 acceptance: the design model of `flightsim design` within 0.2 % of the 6DOF flying the design
     # from lift-off (measured with the earlier ASSUMED budget +0.156 %: 166,117 kg predicted, 165,859 kg flown;
@@ -187,10 +191,10 @@ def test_q_end_bound(lfl_problem):
     tr = r.trajectory(0)
     k4 = int(np.argmax(tr["phase"] == 4))
     assert r.q_end_Pa[0] == pytest.approx(tr["qbar_Pa"][k4], rel=1e-12)
-    assert 0.95e3 < r.q_end_Pa[0] < 1.2e3          # the unbounded optimum ends phase 3 (PEG at 143.2 s) at 1.07 kPa
-    bounded = dataclasses.replace(lfl_problem, q_end_max_Pa=1000.0)
+    assert 0.95e3 < r.q_end_Pa[0] < 1.2e3          # the unbounded optimum ends phase 3 (PEG at 143.2 s) at 0.97 kPa
+    bounded = dataclasses.replace(lfl_problem, q_end_max_Pa=900.0)
     F0, F1 = lfl_problem.objective(X_OPT[None])[0], bounded.objective(X_OPT[None])[0]
-    assert F1 - F0 == pytest.approx(1e-2 * (r.q_end_Pa[0] - 1000.0) ** 2, rel=1e-12)
+    assert F1 - F0 == pytest.approx(1e-2 * (r.q_end_Pa[0] - 900.0) ** 2, rel=1e-12)
     loose = dataclasses.replace(lfl_problem, q_end_max_Pa=1e4)
     assert loose.objective(X_OPT[None])[0] == F0
     # the bound on a dispersed case (q_end_model: thrust -2 %): the same penalty on that model's Q_end; the
@@ -198,24 +202,35 @@ def test_q_end_bound(lfl_problem):
     disp = lfl_problem.model.with_thrust_scale(0.98)
     rd = disp.run(lfl_problem.rows(X_OPT[None]))
     assert rd.q_end_Pa[0] > 2.0 * r.q_end_Pa[0]
-    robust = dataclasses.replace(lfl_problem, q_end_max_Pa=1000.0, q_end_model=disp)
+    robust = dataclasses.replace(lfl_problem, q_end_max_Pa=900.0, q_end_model=disp)
     F2 = robust.objective(X_OPT[None])[0]
-    pen = 1e-2 * (rd.q_end_Pa[0] - 1000.0) ** 2 + (1e7 if rd.status[0] in (3, 4) else 0.0)
+    pen = 1e-2 * (rd.q_end_Pa[0] - 900.0) ** 2 + (1e7 if rd.status[0] in (3, 4) else 0.0)
     assert F2 - F0 == pytest.approx(pen, rel=1e-12)
 
 
 def test_mission_default_shape_trades_mass_for_a_low_engagement_q(lfl_problem):
     # vehicles/als/mission.toml [guidance]: the designed shape that flies every acceptance case of
-    # tests/test_ascent.py, thrust -2 % included. Against the unbounded optimum X_OPT (which breaks up with thrust
-    # -2 %: the flatter path reaches PEG engagement at high Q) it gives up mass for a lofted path: in the design
-    # wind it reaches PEG engagement (separation + 5 s) at a third of the optimum's Q (measured 323 Pa against
-    # 1,069 Pa), for 1.7 % of the on-orbit mass (measured 156,968 kg against 159,716 kg with the flight performance
-    # reserve; 351 Pa and 157,390 against 159,770 kg without it)
+    # tests/test_ascent.py, thrust -2 % included: the optimum of `flightsim design` with the mission's bound on Q at
+    # the end of phase 3 (PEG engagement) for the vehicle with thrust -2 % (design_q_end_max 60 psf = 2,873 Pa,
+    # design_q_end_thrust_scale 0.98). Against the unbounded optimum X_OPT (whose flatter path reaches PEG
+    # engagement at high Q with thrust -2 %) it gives up mass for a lofted path: measured Q_end with thrust -2 %
+    # 2,898 Pa (on the bound; the quadratic penalty leaves it 25 Pa above) against X_OPT's 26.3 kPa (whose core then
+    # runs dry before insertion in the model), and nominally 511 Pa against 969 Pa, for 0.7 % of the on-orbit mass
+    # (158,325 against 159,457 kg); the former default 86.45 / 8.18 / 8.35 deg: 11.8 kPa with thrust -2 %
     from runs.wiring.ascent import default_shape
     from vehicles.loader import load_mission
-    sh = default_shape(load_mission("als"))
+    mis = load_mission("als")
+    sh = default_shape(mis)
     x = np.array([sh["theta_f_deg"], sh["alpha1_deg"], sh["alpha2_deg"]]) * DEG
-    r = lfl_problem.evaluate(np.array([x, X_OPT]))
-    assert np.all(r.status == 0) and np.all(r.flight_path_excess == 0.0)
-    assert r.q_end_Pa[0] < 0.4 * r.q_end_Pa[1]
-    assert 0.98 * r.on_orbit_mass_kg[1] < r.on_orbit_mass_kg[0] < r.on_orbit_mass_kg[1]
+    X = np.array([x, X_OPT])
+    r = lfl_problem.evaluate(X)
+    # the lofted default touches the flight-path bound (Earth-relative path past 90 deg, DesignProblem's penalty):
+    # measured 1.5 kg of penalty against the optimum's 1.1 t of mass traded; X_OPT none
+    assert np.all(r.status == 0) and r.flight_path_excess[1] == 0.0
+    assert lfl_problem.flight_path_weight * r.flight_path_excess[0] < 5.0
+    rd = lfl_problem.model.with_thrust_scale(mis.design_q_end_thrust_scale).run(lfl_problem.rows(X))
+    # the bound holds to the penalty's give (w = 1e-2 per Pa^2 against dm/dQ_end: 25 Pa measured; 100 Pa allowed)
+    assert abs(rd.q_end_Pa[0] - mis.design_q_end_max_Pa) < 100.0
+    assert rd.q_end_Pa[1] > 2.0 * rd.q_end_Pa[0]
+    assert r.q_end_Pa[0] < 0.7 * r.q_end_Pa[1]
+    assert 0.99 * r.on_orbit_mass_kg[1] < r.on_orbit_mass_kg[0] < r.on_orbit_mass_kg[1]

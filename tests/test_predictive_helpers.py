@@ -73,6 +73,10 @@ def make_model(**kw):
     ra = SPHERE.a + 278e3
     tgt = InsertionTarget(148e3, math.sqrt(SPHERE.mu * (2 / r - 2 / (r + ra))), 0.0)   # perigee of 80 x 150 nmi
     kw.setdefault("dt", 1.0)
+    # the law of these tests entered at once (the analytic checks of alpha_1 from the kick's end on): the blends of
+    # the flight software's default (4 s kick end, 10 s separation cap) are tested by name where they are passed
+    kw.setdefault("kick_blend_s", 0.0)
+    kw.setdefault("sep_blend_s", 0.0)
     return PredictiveModel(als_like_vehicle(), earth=SPHERE, atmosphere=US76(), site=LaunchSite(28.5 * DEG, 90 * DEG),
                            target=tgt, **kw)
 

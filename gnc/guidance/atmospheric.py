@@ -653,17 +653,18 @@ class AtmosphericGuidanceConfig:
     relief_sideslip_fraction: the total-angle limit of the sideslip relief as a fraction of the pitch relief's
     (1: the same limit; 0.9 was measured and rejected, README Monte Carlo).
     kick_blend_s [s]: the alpha shapes ('bucket', 'new_alpha') enter phase 3 blended (``blend_weight_s``) from
-    holding the kick's end attitude theta_f to the angle-of-attack law over this time (0: at once, the step
+    holding the kick's end attitude theta_f to the angle-of-attack law over this time (default 4 s; 0: at once, the step
     alpha_1 - (theta_f - gamma_air) that the PI loop overshot by 0.6 deg on the A.L.S.). sep_blend_s [s]: the
-    separation cap is blended in (``separation_cap_s``) over this time before ``sep_window_s`` starts (0: the
+    separation cap is blended in (``separation_cap_s``) over this time before ``sep_window_s`` starts (default 10 s; 0: the
     step at the window's start, a 14 deg step of the alpha_2 = 15 deg design flown at the loop's rate limit with
     a 4.6 deg overshoot). The predictive model flies the same blends (``gnc.planning.predictive``,
     ``runs.commands.design.build_model`` passes these values). tracking_ff: the pitch loop's feed-forwards that
     make the flight follow the command the predictive model flies perfectly: the commanded angular acceleration
     (the kick's, the blends'; ``cmd.a_ff``), and for the alpha shapes the rate of the wind's angle and the alpha
-    filter's lag behind it (``steer_with_load_relief``); False: none of them. aero_moment_ff: fraction of the
+    filter's lag behind it (``steer_with_load_relief``; default True); False: none of them. aero_moment_ff: fraction of the
     estimated aerodynamic pitch moment the pitch trim balances in phases 1-3 (``gnc.control.attitude.aero_trim_s``;
-    0: the trim nulls the thrust moment only, the integrator carries the aerodynamic moment).
+    default 1; 0: the trim nulls the thrust moment only, the integrator carries the aerodynamic moment). These four
+    defaults are the tracking set ``TRACKING``; ``STEP_LAW`` gives the former law.
     """
 
     h_rise_m: float = 400.0 * K.FT
@@ -692,10 +693,10 @@ class AtmosphericGuidanceConfig:
     relief_yaw_max_rad: float = 15.0 * K.DEG
     relief_yaw_lead_s: float = 1.5
     relief_yaw_rate_tau_s: float = 0.5
-    kick_blend_s: float = 0.0
-    sep_blend_s: float = 0.0
-    tracking_ff: bool = False
-    aero_moment_ff: float = 0.0
+    kick_blend_s: float = 4.0
+    sep_blend_s: float = 10.0
+    tracking_ff: bool = True
+    aero_moment_ff: float = 1.0
 
     def __post_init__(self):
         check_range("guidance.h_rise_m", self.h_rise_m, 0.0, 5000.0)
@@ -732,13 +733,18 @@ class AtmosphericGuidanceConfig:
 
 
 TRACKING = dict(kick_blend_s=4.0, sep_blend_s=10.0, tracking_ff=True, aero_moment_ff=1.0)
-"""The tracking set of the flight software (issue 20): the blended kick end (4 s) and separation-cap entry (10 s),
-shared with the predictive model, the acceleration, wind-angle and alpha-lag feed-forwards and the
-aerodynamic-moment trim. Measured on ``flightsim design --wind-scale 0.6 --qalpha-limit 2750 --tracking`` (README,
-trajectory design): the 6DOF flying the design within 0.55 % of the prediction, against 1.12 % without. Not the
-default (``AtmosphericGuidanceConfig`` keeps every field at the old law): with it the stored profile of the
-mission's default shape comes out different and the thrust -2 % flight of that shape no longer reaches orbit
-(break-up at 147.5 s); the default shape has to be re-designed with it first."""
+"""The tracking set of the flight software (issue 20), the DEFAULT of ``AtmosphericGuidanceConfig`` since session 8:
+the blended kick end (4 s) and separation-cap entry (10 s), shared with the predictive model (which reads them from
+``AtmosphericGuidanceConfig``'s defaults, one source), the acceleration, wind-angle and alpha-lag feed-forwards and
+the aerodynamic-moment trim. Measured on ``flightsim design --wind-scale 0.6 --qalpha-limit 2750`` (README,
+trajectory design): the 6DOF flying the design within 0.55 % of the prediction, against 1.12 % with ``STEP_LAW``.
+The mission's default shape is designed with it (vehicles/als/mission.toml [guidance])."""
+
+STEP_LAW = dict(kick_blend_s=0.0, sep_blend_s=0.0, tracking_ff=False, aero_moment_ff=0.0)
+"""The former law (the default before session 8), kept as an option (``flightsim design --step-law``,
+``guidance_overrides=STEP_LAW``): the kick end and the separation cap entered as steps, no feed-forward of the
+commanded acceleration, the wind angle's rate or the alpha filter's lag, the trim nulling the thrust moment only.
+The mission's default shape was not designed for it: with it that shape is off its optimum."""
 
 
 @dataclass

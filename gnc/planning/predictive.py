@@ -1416,7 +1416,8 @@ class PredictiveModel:
                  separation (``AtmosphericGuidanceConfig.sep_window_s`` / ``alpha_sep``): |alpha| <= alpha_sep for
                  start <= t <= end; () none (the step is cut at the window's start, a known time)
     kick_blend_s, sep_blend_s: the flight software's blends of the kick end and of the separation cap's entry
-                 [s] (``AtmosphericGuidanceConfig.kick_blend_s`` / ``sep_blend_s``; 0: the steps of the old law):
+                 [s] (None, the default: ``AtmosphericGuidanceConfig.kick_blend_s`` / ``sep_blend_s``'s defaults,
+                 4 s / 10 s, the flight software's tracking set; 0: the steps of the old law, ``STEP_LAW``):
                  phase 3 starts holding the kick's end attitude and moves to the alpha law with the weight
                  ``gnc.guidance.atmospheric.blend_weight_s``; the cap is blended in over sep_blend_s before the window
     """
@@ -1428,8 +1429,11 @@ class PredictiveModel:
                  exo_pointing: str = "thrust", phase4_plane: str = "pitch", radius_m: float | None = None,
                  inclination_rad: float | None = None, gamma_max_rad: float = 0.5 * math.pi,
                  sep_window_s: tuple = (), alpha_sep_rad: float = 1.0 * math.pi / 180.0,
-                 kick_blend_s: float = 0.0, sep_blend_s: float = 0.0):
+                 kick_blend_s: float | None = None, sep_blend_s: float | None = None):
         check_range("dt", dt, 0.01, 1.0)
+        _gdef = _ga.AtmosphericGuidanceConfig      # the flight software's defaults (one source)
+        kick_blend_s = _gdef.kick_blend_s if kick_blend_s is None else kick_blend_s
+        sep_blend_s = _gdef.sep_blend_s if sep_blend_s is None else sep_blend_s
         self.kick_blend_s = check_range("kick_blend_s", kick_blend_s, 0.0, 60.0)
         self.sep_blend_s = check_range("sep_blend_s", sep_blend_s, 0.0, 60.0)
         if sep_window_s:

@@ -36,16 +36,21 @@ def add_arguments(p):
     p.add_argument("--shape", choices=("bucket", "new_alpha"), default="bucket", help="trajectory shape")
     p.add_argument("--q-end-max", type=float, default=None,
                    help="bound on the dynamic pressure at the end of phase 3 in the design wind [psf] (flyability in "
-                        "stronger winds; default: the mission's design_q_end_max, none for the A.L.S.)"),
+                        "stronger winds; default: the mission's design_q_end_max, 60 psf for the A.L.S.)"),
     p.add_argument("--q-end-thrust-scale", type=float, default=None,
                    help="the --q-end-max bound holds for the vehicle with every engine's thrust times this (a "
-                        "dispersed case, e.g. 0.98; default: the mission's design_q_end_thrust_scale, else nominal)")
+                        "dispersed case, e.g. 0.98; default: the mission's design_q_end_thrust_scale, 0.98 for the "
+                        "A.L.S., else nominal)")
     p.add_argument("--dt", type=float, default=1.0, help="predictive integration step [s], 0.1-1.0 (default 1)")
     p.add_argument("--earth-model", choices=("round", "flat"), default="round")
     p.add_argument("--no-sixdof", action="store_true", help="do not fly the design in the 6DOF")
     p.add_argument("--tracking", action="store_true",
-                   help="design and fly with the flight software's tracking set (gnc.guidance.atmospheric.TRACKING: "
-                        "blended kick end and separation cap in the model and the 6DOF, feed-forwards in the 6DOF)")
+                   help="the flight software's tracking set (gnc.guidance.atmospheric.TRACKING: blended kick end and "
+                        "separation cap in the model and the 6DOF, feed-forwards in the 6DOF); the default since "
+                        "session 8, the option kept for scripts that pass it")
+    p.add_argument("--step-law", action="store_true",
+                   help="design and fly with the flight software's former law (gnc.guidance.atmospheric.STEP_LAW: "
+                        "the kick end and the separation cap as steps, no feed-forwards)")
     p.add_argument("--out", default="out/design", help="output directory")
 
 
@@ -61,6 +66,9 @@ def check_arguments(args) -> None:
     C.number(args, "q_end_max", 0.0, 1e5, lo_open=True, unit="psf")
     C.number(args, "q_end_thrust_scale", 0.5, 1.5)
     C.out_dir(args)
+    if getattr(args, "tracking", False) and getattr(args, "step_law", False):
+        from flightsim.errors import InputError
+        raise InputError("--step-law", True, "not together with --tracking (the tracking set is the default law)")
 
 
 def main(args) -> int:
@@ -72,7 +80,7 @@ def main(args) -> int:
     mis = load_mission(args.mission)
     qa = mis.q_alpha_limit_Pa_rad if args.qalpha_limit is None else args.qalpha_limit * PSF_DEG
     ws = mis.design_wind_scale if args.wind_scale is None else args.wind_scale
-    tracking = bool(getattr(args, "tracking", False))
+    tracking = not bool(getattr(args, "step_law", False))
     model = build_model(args.vehicle, mis, ws, args.wind_profile, dt=args.dt, earth_model=args.earth_model,
                         like_for_like=True, tracking=tracking)
     kq = mis.design_q_end_thrust_scale if args.q_end_thrust_scale is None else args.q_end_thrust_scale

@@ -426,14 +426,14 @@ def fly(setup: AscentSetup | None = None, progress=None, seed=None) -> AscentOut
 
 
 def fly_design(traj, wind_scale: float, vehicle: str = "als", mission: str = "als", steering: str = "shape",
-               return_outcome: bool = False, tracking: bool = False):
+               return_outcome: bool = False, tracking: bool = True):
     """On-orbit mass [kg] of the 6DOF flying a designed trajectory (``gnc.planning.design.DesignedTrajectory``)
     in ``wind_scale`` x the mission's flight wind; returns (mass_kg, note). steering 'shape' (default) flies the
     designed alpha shape itself, the like-for-like check of the predictive model; 'profile' first stores the
     acceleration-direction profile of the shape in the same wind and flies that with load relief.
     return_outcome: also return the AscentOutcome (mass_kg, note, outcome), for state-by-state comparisons.
-    tracking: fly the flight software's tracking set (``gnc.guidance.atmospheric.TRACKING``; the design must have been
-    made with it, ``runs.wiring.design.build_model(tracking=True)``)."""
+    tracking: fly the flight software's default law, the tracking set (``gnc.guidance.atmospheric.TRACKING``); False:
+    its former step law (``STEP_LAW``; the design must have been made with it, ``build_model(tracking=False)``)."""
     cfg = traj.to_guidance_config()
     setup = AscentSetup(vehicle=vehicle, mission=mission, flight_wind_scale=wind_scale, design_wind_scale=wind_scale,
                         steering=steering, t_end_s=getattr(traj, "t_end_s", None), t_kick_s=traj.t_kick_s,
@@ -449,9 +449,9 @@ def fly_design(traj, wind_scale: float, vehicle: str = "als", mission: str = "al
     setup.qalpha_limit_psf_deg = cfg.qalpha_limit / PSF_DEG
     # the cap the design flew (bucket: the flight software's own; new alpha: the designed alpha_max)
     setup.guidance_overrides = dict(setup.guidance_overrides, alpha_max=cfg.alpha_max)
-    if tracking:
-        from gnc.guidance.atmospheric import TRACKING
-        setup.guidance_overrides.update(TRACKING)
+    if not tracking:
+        from gnc.guidance.atmospheric import STEP_LAW
+        setup.guidance_overrides.update(STEP_LAW)
     out = fly(setup)
     note = (f"6DOF closed loop (runs.wiring.ascent.fly, steering={steering}): {out.summary['status']}; "
             f"reached orbit {out.summary['reached_orbit']}")

@@ -32,7 +32,7 @@ def site_geocentric_radius(lat_rad: float, alt_m: float = 0.0) -> float:
 
 
 def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None, dt=1.0, earth_model="round",
-                peg_dt_s=None, t_peg_s=None, like_for_like=False, j2=True, tracking=False, reserve=None, **model_kw):
+                peg_dt_s=None, t_peg_s=None, like_for_like=False, j2=True, tracking=True, reserve=None, **model_kw):
     """PredictiveModel for a vehicle/mission from the data files. wind_scale None: the mission's design scale;
     t_peg_s / peg_dt_s None: the mission's (PEG engagement by ``Mission.peg_start_time`` at the nominal booster
     separation, the rule the 6DOF flies); model_kw go to PredictiveModel (e.g. phase4_plane, exo_pointing;
@@ -46,6 +46,8 @@ def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None
     mission's inclination with the plane change and J2 (``phase4_plane='target'``, as ``gnc.fsw.full_ascent.PegPhase4``
     targets), and PEG updated every ``SIXDOF_PEG_UPDATE_S`` (the 6DOF's cycle; the mission's 6 s cycle flies the
     first, cold-start steering for 6 s: -0.65 %). j2 False: the like-for-like phase 4 without the J2 term.
+    tracking (default True): the blends of the flight software's default law (the tracking set,
+    ``gnc.guidance.atmospheric.TRACKING``); False: the former step law (``STEP_LAW``), for a flight flown with it.
 
     reserve (None: ``like_for_like``): a vehicle given by name flies the mission's flight performance reserve
     (``vehicles.loader.load_vehicle_for_mission``: the payload net of ``[performance_reserve] payload_offload``),
@@ -90,9 +92,9 @@ def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None
     model_kw.setdefault("sep_window_s", separation_window(separation_time(veh)))
     model_kw.setdefault("alpha_sep_rad", AtmosphericGuidanceConfig().alpha_sep)
     # and its blended commands (the kick end, the separation cap's entry): the same durations (tracking: the
-    # flight software's tracking set, gnc.guidance.atmospheric.TRACKING)
-    from gnc.guidance.atmospheric import TRACKING
-    gcfg = AtmosphericGuidanceConfig(**(TRACKING if tracking else {}))
+    # flight software's default, the tracking set; False: its former step law, gnc.guidance.atmospheric.STEP_LAW)
+    from gnc.guidance.atmospheric import STEP_LAW
+    gcfg = AtmosphericGuidanceConfig(**({} if tracking else STEP_LAW))
     model_kw.setdefault("kick_blend_s", gcfg.kick_blend_s)
     model_kw.setdefault("sep_blend_s", gcfg.sep_blend_s)
     return PredictiveModel(veh, earth=earth, atmosphere=US76(upper="1962"), wind=wind,
@@ -112,9 +114,10 @@ def separation_time(vehicle) -> float:
     return min(ts) if ts else math.inf
 
 
-def fly_sixdof(traj, wind_scale, vehicle="als", mission="als", tracking=False):
+def fly_sixdof(traj, wind_scale, vehicle="als", mission="als", tracking=True):
     """Fly a DesignedTrajectory in the 6DOF closed loop (``runs.wiring.ascent.fly_design``); returns (on_orbit_mass_kg or
-    None, note). Failures are recorded in the note, not raised. tracking: with the flight software's tracking set."""
+    None, note). Failures are recorded in the note, not raised. tracking: with the flight software's default law
+    (the tracking set); False: its former step law (``gnc.guidance.atmospheric.STEP_LAW``)."""
     from runs.wiring.ascent import fly_design
     try:
         return fly_design(traj, wind_scale=wind_scale, vehicle=vehicle, mission=mission, tracking=tracking)
