@@ -128,13 +128,15 @@ def test_nominal_meets_insertion_tolerances_and_no_liftoff_is_ground_impact(flig
 def test_vehicle_dispersions_are_flown(flight):
     """Per-group mass flow and per-element dry mass reach the truth (flightsim.deltas), unknown to the flight
     software: the booster's tank empties 1 / 0.97 later; 500 kg more core dry mass arrives in orbit diluted by
-    the rocket equation (between 10 % and 100 % of it) and the vehicle still reaches its target."""
+    the rocket equation (m_f / m_0 of it: 9 % from lift-off, 46 kg, up to ~16 % from separation; measured 36 kg with
+    the default shape and law of session 8, the heavier vehicle's larger gravity loss on the same profile; at least
+    4 %, 20 kg, is the bound: a dispersion not flown gives 0) and the vehicle still reaches its target."""
     nominal = {"wind.profile.model": "design_scaled", "wind.profile.design": "van69", "wind.profile.scale": 1.0}
     slow = dict(nominal, **{"vehicle.engines.booster.thrust_scale": 0.97})
     heavy = dict(nominal, **{"vehicle.mass.core.dry_mass_delta": 500.0, "vehicle.mass.core.cg_z_delta": 0.05})
     a, b, c = flight([nominal, slow, heavy], [0, 1, 2])
     assert b["booster_separation_s"] == pytest.approx(a["booster_separation_s"] / 0.97, abs=2 * flight.dt)
-    assert a["on_orbit_mass_kg"] + 50.0 < c["on_orbit_mass_kg"] < a["on_orbit_mass_kg"] + 500.0
+    assert a["on_orbit_mass_kg"] + 20.0 < c["on_orbit_mass_kg"] < a["on_orbit_mass_kg"] + 500.0
     assert c.get("status", "ok") == "ok" and abs(c["altitude_error_m"]) < INSERTION_TOL["altitude_error_m"]
 
 

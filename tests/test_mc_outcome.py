@@ -150,8 +150,9 @@ def handpicked_flight(tmp_path_factory, assumed_budget_vehicle, als_mission_copy
     that ends dry on the stop frame, so it keeps the vehicle, heading and shape it was found with."""
     p = als_mission_copy(tmp_path_factory.mktemp("handpicked"), kick_theta_f=86.0, alpha_1=9.5, alpha_2=12.0,
                      azimuth=180.0)
-    # without the mission's flight performance reserve (added later, issue 17.1: the payload 1,361 kg lighter)
-    return AscentMC.design(vehicle=assumed_budget_vehicle, mission=p, payload_offload_kg=0.0)
+    # without the mission's flight performance reserve (added later, issue 17.1: the payload 1,361 kg lighter), with
+    # the flight software's former step law it was found with (with the tracking set the run keeps 18.3 t)
+    return AscentMC.design(vehicle=assumed_budget_vehicle, mission=p, payload_offload_kg=0.0, step_law=True)
 
 
 def test_a_run_dry_at_cutoff_outside_the_bands_is_a_depletion(handpicked_flight):

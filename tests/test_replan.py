@@ -126,9 +126,12 @@ def prep(assumed_budget_vehicle, due_south_mission):
     # calibrated budget (issue 20) that shape tilts back past the vertical in the predictive model (no insertion),
     # and the mission file's default is the designed shape for that budget. It is flown due south, the heading it
     # was found with (tests/conftest.py): at the designed azimuth PEG no longer pays the yaw into the target plane
-    # and the open-loop flight meets the baseline too (162.9 t against 161.0 t).
+    # and the open-loop flight meets the baseline too (162.9 t against 161.0 t). And it is flown with the flight
+    # software's former step law it was found with (gnc.guidance.atmospheric.STEP_LAW): with the tracking set (the
+    # default since session 8) this shape on this vehicle no longer reaches orbit in 100 % (open loop or re-planned)
     from runs.commands.replan import prepare
-    return prepare(0.6, 1.0, shape_deg=(86.0, 9.5, 12.0), vehicle=assumed_budget_vehicle, mission=due_south_mission)
+    return prepare(0.6, 1.0, shape_deg=(86.0, 9.5, 12.0), vehicle=assumed_budget_vehicle, mission=due_south_mission,
+                   step_law=True)
 
 
 def _cfg(**kw):

@@ -663,8 +663,13 @@ class AtmosphericGuidanceConfig:
     (the kick's, the blends'; ``cmd.a_ff``), and for the alpha shapes the rate of the wind's angle and the alpha
     filter's lag behind it (``steer_with_load_relief``; default True); False: none of them. aero_moment_ff: fraction of the
     estimated aerodynamic pitch moment the pitch trim balances in phases 1-3 (``gnc.control.attitude.aero_trim_s``;
-    default 1; 0: the trim nulls the thrust moment only, the integrator carries the aerodynamic moment). These four
-    defaults are the tracking set ``TRACKING``; ``STEP_LAW`` gives the former law.
+    default 1; 0: the trim nulls the thrust moment only, the integrator carries the aerodynamic moment).
+    aero_moment_ff_tau_s [s]: the low-pass time constant of that estimate (default 0.5 s: the estimate is made from
+    the sensed specific force, and at 0.1 s the IMU's 0.005 m/s-per-frame velocity noise doubled the commanded
+    gimbal rate RMS, 2.18 x the ideal IMU's against 1.27 x without the trim, tests/test_imu_noise_robustness.py;
+    0.5 s: 1.47 x for 15 kg of the nominal on-orbit mass, 1.0 s: 1.37 x for 34 kg; the integrator removes the
+    lag's constant residual tau dM/dt on a moment ramp). These defaults are the tracking set ``TRACKING``;
+    ``STEP_LAW`` gives the former law.
     """
 
     h_rise_m: float = 400.0 * K.FT
@@ -697,6 +702,7 @@ class AtmosphericGuidanceConfig:
     sep_blend_s: float = 10.0
     tracking_ff: bool = True
     aero_moment_ff: float = 1.0
+    aero_moment_ff_tau_s: float = 0.5
 
     def __post_init__(self):
         check_range("guidance.h_rise_m", self.h_rise_m, 0.0, 5000.0)
@@ -726,13 +732,14 @@ class AtmosphericGuidanceConfig:
         check_range("guidance.kick_blend_s", self.kick_blend_s, 0.0, 60.0)
         check_range("guidance.sep_blend_s", self.sep_blend_s, 0.0, 60.0)
         check_range("guidance.aero_moment_ff", self.aero_moment_ff, 0.0, 1.0)
+        check_range("guidance.aero_moment_ff_tau_s", self.aero_moment_ff_tau_s, 0.0, 10.0)
         rb = tuple(self.relief_steer_error_rad)
         if len(rb) != 2 or not (0.0 < rb[0] <= rb[1]) or (math.isinf(rb[0]) != math.isinf(rb[1])):
             raise InputError("guidance.relief_steer_error_rad", self.relief_steer_error_rad,
                              "(e1, e2) [rad] with 0 < e1 <= e2, both finite (bounded relief) or both inf (unbounded)")
 
 
-TRACKING = dict(kick_blend_s=4.0, sep_blend_s=10.0, tracking_ff=True, aero_moment_ff=1.0)
+TRACKING = dict(kick_blend_s=4.0, sep_blend_s=10.0, tracking_ff=True, aero_moment_ff=1.0, aero_moment_ff_tau_s=0.5)
 """The tracking set of the flight software (issue 20), the DEFAULT of ``AtmosphericGuidanceConfig`` since session 8:
 the blended kick end (4 s) and separation-cap entry (10 s), shared with the predictive model (which reads them from
 ``AtmosphericGuidanceConfig``'s defaults, one source), the acceleration, wind-angle and alpha-lag feed-forwards and

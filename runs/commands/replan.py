@@ -47,18 +47,23 @@ def add_arguments(p):
 
 
 def prepare(design_wind_scale=0.6, flight_wind_scale=1.0, pad_fraction=0.0015, baseline_kg=None, shape_deg=None,
-            vehicle="als", mission="als"):
+            vehicle="als", mission="als", step_law=False):
     """Pre-launch plan, predictive model, fuel pad. shape_deg: (theta_f, alpha_1, alpha_2) [deg] of the bucket
     shape the stored profile is designed from (None: the mission file's, ``runs.wiring.ascent.default_shape``); vehicle,
-    mission: names or paths (``runs.wiring.ascent.AscentSetup``). Returns a dict."""
+    mission: names or paths (``runs.wiring.ascent.AscentSetup``); step_law: fly and predict the flight software's
+    former step law (``gnc.guidance.atmospheric.STEP_LAW``; default: its default law, the tracking set). Returns a
+    dict."""
     from runs.wiring.ascent import AscentSetup, build, design_profile
     kw = {} if shape_deg is None else dict(zip(("theta_f_deg", "alpha1_deg", "alpha2_deg"), map(float, shape_deg)))
+    if step_law:
+        from gnc.guidance.atmospheric import STEP_LAW
+        kw["guidance_overrides"] = dict(STEP_LAW)
     setup = AscentSetup(vehicle=vehicle, mission=mission, design_wind_scale=design_wind_scale,
                         flight_wind_scale=flight_wind_scale, **kw)
     b = build(setup)
     prof, _ = design_profile(b, setup)
     setup.accel_profile = prof
-    model, steering, pad, h_calm = replan_parts(b, pad_fraction, baseline_kg)
+    model, steering, pad, h_calm = replan_parts(b, pad_fraction, baseline_kg, tracking=not step_law)
     return dict(setup=setup, b=b, profile=prof, model=model, steering=steering, pad=pad, h_calm_m=h_calm)
 
 

@@ -342,6 +342,12 @@ RELIEF_LAWS = ("thesis", "bounded", "sideslip", "bounded+sideslip")
 bounded and sideslip together."""
 
 
+def _law(step_law) -> dict:
+    """Guidance overrides of the law flown: {} (the default, the tracking set) or the former step law."""
+    from gnc.guidance.atmospheric import STEP_LAW
+    return dict(STEP_LAW) if step_law else {}
+
+
 def relief_overrides(relief: str) -> dict:
     """AtmosphericGuidanceConfig settings of a load-relief law of ``RELIEF_LAWS``."""
     from flightsim.constants import DEG
@@ -380,6 +386,7 @@ class AscentMC:
     pad_fraction: float = 0.0015
     relief: str = "sideslip"
     payload_offload_kg: float | None = None
+    step_law: bool = False      # fly the flight software's former step law (gnc.guidance.atmospheric.STEP_LAW)
 
     def __post_init__(self):
         if self.relief not in RELIEF_LAWS:
@@ -425,7 +432,8 @@ class AscentMC:
         from runs.wiring.ascent import AscentSetup, build, design_profile
         # the profile is designed for the vehicle the runs fly: the payload net of the reserve (payload_offload_kg)
         setup = AscentSetup(vehicle=vehicle, mission=mission, qalpha_limit_psf_deg=kw.get("qalpha_limit_psf_deg"),
-                            payload_offload_kg=kw.get("payload_offload_kg"))
+                            payload_offload_kg=kw.get("payload_offload_kg"),
+                            guidance_overrides=_law(kw.get("step_law")))
         b = build(setup)
         prof, _ = design_profile(b, setup)
         return cls(tuple(np.asarray(prof.t_s, float).tolist()), tuple(np.asarray(prof.pitch_rad, float).tolist()),
@@ -436,7 +444,7 @@ class AscentMC:
         designs on the same time grid differ only in the pitch), the flight settings and the relief law."""
         return (self.vehicle, self.mission, self.dt, self.record_dt, self.qalpha_limit_psf_deg,
                 tuple(self.profile_t_s), tuple(self.profile_pitch_rad), self.replan, tuple(self.replan_times_s),
-                self.pad_fraction, self.relief, self.payload_offload_kg)
+                self.pad_fraction, self.relief, self.payload_offload_kg, self.step_law)
 
     def _ctx(self):
         """Per-process cache of the built vehicle, mission and flight software (not pickled)."""
@@ -448,7 +456,7 @@ class AscentMC:
             from vehicles import load_wind_profile
             setup = AscentSetup(vehicle=self.vehicle, mission=self.mission, dt=self.dt,
                                 qalpha_limit_psf_deg=self.qalpha_limit_psf_deg,
-                                guidance_overrides=relief_overrides(self.relief),
+                                guidance_overrides=dict(relief_overrides(self.relief), **_law(self.step_law)),
                                 payload_offload_kg=self.payload_offload_kg)
             b = build(setup)
             prof = AccelDirectionProfile(np.array(self.profile_t_s), np.array(self.profile_pitch_rad))
@@ -458,7 +466,7 @@ class AscentMC:
             if self.replan:
                 from gnc.planning.replan import ReplanConfig, Replanner
                 from runs.wiring.replan import replan_parts
-                model, steering, pad, _ = replan_parts(b, self.pad_fraction)
+                model, steering, pad, _ = replan_parts(b, self.pad_fraction, tracking=not self.step_law)
                 cfg = ReplanConfig(times_s=tuple(self.replan_times_s), budget_s=math.inf)
                 fsw = _Replanning(fsw, Replanner(model, steering, pad, cfg), b.w_design, b.vehicle, b.site, b.earth,
                                   self.replan_times_s, cfg.latency_frames)

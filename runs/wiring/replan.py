@@ -6,18 +6,19 @@ from __future__ import annotations
 import numpy as np
 
 
-def replan_parts(b, pad_fraction=0.0015, baseline_kg=None):
+def replan_parts(b, pad_fraction=0.0015, baseline_kg=None, tracking=True):
     """The re-planner's pieces for a built ascent ``b`` (``runs.wiring.ascent.build``): the predictive model in the
     design wind, the steering shape of the stored profile, the fuel pad (eq. 6.1-6.3: m_f,TDinit predicted for
     the pre-launch plan, baseline ``(1 - pad_fraction) m_f,TDinit`` unless given, t_winds where the design wind
-    vanishes on the predicted trajectory). Returns (model, steering, pad, h_calm_m)."""
+    vanishes on the predicted trajectory). tracking: the model flies the blends of the flight software's default law
+    (False: its former step law, ``gnc.guidance.atmospheric.STEP_LAW``). Returns (model, steering, pad, h_calm_m)."""
     from flightsim.constants import DEG
     from gnc.planning.replan import FuelPad, SteeringShape
     from runs.wiring.design import build_model
     # the re-plan's prediction keeps PEG engagement at the mission's peg_start (120 s, as before issue 20 made
     # Mission.peg_start_time the rule of `flightsim design` and the 6DOF): the re-planning stories of
     # tests/test_replan.py were found with it (h20 -> h17 note)
-    model = build_model(b.vehicle, b.mission, b.design_scale, t_peg_s=b.mission.peg_start_s)
+    model = build_model(b.vehicle, b.mission, b.design_scale, t_peg_s=b.mission.peg_start_s, tracking=tracking)
     sh = b.shape
     steering = SteeringShape(sh["theta_f_deg"] * DEG, sh["alpha1_deg"] * DEG, sh["alpha2_deg"] * DEG,
                              t_kick_s=b.t_kick)
