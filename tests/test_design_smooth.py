@@ -166,8 +166,8 @@ def test_site_radius_is_the_sixdof_sites():
     assert site_geocentric_radius(lat) == pytest.approx(6_371_270.31, abs=0.05)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 20: the 6DOF flying the design carries 0.55 % less than predicted "
-                   "(158,581 against 159,457 kg, with the flight performance reserve and the flight software's "
+@pytest.mark.xfail(strict=True, reason="issue 20: the 6DOF flying the design carries 0.57 % less than predicted "
+                   "(158,541 against 159,457 kg, with the flight performance reserve and the flight software's "
                    "default law, the tracking set; 1.12 % with the former step law). What is left is made in the "
                    "kick and its blend (0-22 s) and while Q-alpha limiting holds (35-60 s): README, trajectory design")
 def test_like_for_like_prediction_matches_the_sixdof(lfl_problem):
