@@ -120,4 +120,6 @@ def test_size_reserve_from_the_study(default_study):
     for run, m in d["check"]["tail_margin_kg"].items():
         pred = m0[int(run)] + e["per_run"][run] * (r["payload_offload_kg"] - d["flown"]["payload_offload_kg"])
         assert abs(m - pred) <= 0.25 * change * e["max"] + 1.0, (run, m, pred)
+    if r["payload_offload_kg"] == 0.0:          # bounded by no offload: the margin left over is reported
+        assert d["payload_margin_kg"] > 0.0
     assert "payload_offload = [" in d["mission_file"]

@@ -228,7 +228,9 @@ def size_reserve_main(args) -> int:
     print(f"  recommended payload_offload {r['payload_offload_lb']:,.0f} lb ({r['payload_offload_kg']:,.0f} kg; "
           f"change {d['offload_change_kg']:+,.0f} kg before rounding): predicted 1 - P quantile "
           f"{r['predicted_margin_quantile_kg']:,.0f} kg, min {r['predicted_margin_min_kg']:,.0f} kg"
-          + ("" if r["reachable"] else "; NOT reachable by a payload offload (the whole payload would not do)"))
+          + ("" if r["reachable"] else "; NOT reachable by a payload offload (the whole payload would not do)")
+          + (f"; payload margin: the vehicle file's payload plus {d['payload_margin_kg']:,.0f} kg would still meet P "
+             "(linear prediction)" if d["payload_margin_kg"] > 0 else ""))
     if "check" in d:
         c = d["check"]
         print(f"  checked (the tail flown at it): tail min margin {c['tail_margin_min_kg']:,.0f} kg, 1 - P quantile "

@@ -22,7 +22,9 @@ held in propellant, sized so that the dispersed flights reach the orbit with a s
 4. The offload change ``d`` solving ``quantile(m_i + e_i d) = 0`` (each tail run by its own ratio, the others by the
    smallest ratio of the tail; monotone in d, bisection), rounded up to ``round_lb`` pounds. A study with margin
    to spare gives ``d < 0`` (the reserve may shrink), bounded by no offload at all; a study that would need more
-   than the whole payload is reported ``reachable: false`` (the payload element less 1 kg recommended).
+   than the whole payload is reported ``reachable: false`` (the payload element less 1 kg recommended). A study
+   that would allow a negative offload reports it as ``payload_margin_kg``: how much heavier than the vehicle
+   file's payload the vehicle could fly at P (by the same linear ratios, beyond what was flown).
 5. Checked: the tail runs flown again at the recommended offload (profile re-designed); the quantile of the
    measured tail margins with the others predicted, and the runs short of propellant.
 
@@ -146,6 +148,9 @@ def size_reserve(study_dir, probability: float | None = None, tail_runs: int = 4
     # the most a payload offload can give: the whole payload element less 1 kg (with_payload_offload's range)
     top = off0 + float(flight._ctx()["b"].vehicle.metadata["performance_reserve"]["payload_kg"]) - 1.0
     d = offload_change(m0, tail[ok], e[ok], P, lo_kg=-off0, hi_kg=top - off0)
+    # unbounded below: how much heavier than the vehicle file's payload the study says the vehicle could fly at P
+    # (the payload margin; linear in the measured ratios, a prediction beyond what was flown)
+    d_free = offload_change(m0, tail[ok], e[ok], P, lo_kg=-off0 - 2.0e5, hi_kg=top - off0)
     rec_lb = math.ceil((off0 + d) / LB / round_lb - 1e-9) * round_lb
     reachable = rec_lb * LB <= top
     if not reachable:
@@ -168,6 +173,7 @@ def size_reserve(study_dir, probability: float | None = None, tail_runs: int = 4
                            "not_ok": [{"run": i, "status": s[0], "reason": s[1]}
                                               for i, s in zip(tail_runs_, st1) if s[0] != "ok"]},
         "offload_change_kg": d,
+        "payload_margin_kg": max(0.0, -(off0 + d_free)),
         "recommended": {"payload_offload_lb": rec_lb, "payload_offload_kg": rec_kg, "reachable": reachable,
                         "predicted_margin_quantile_kg": margin_quantile(pred, P),
                         "predicted_margin_min_kg": float(pred.min()), **{f"predicted_{k_}": v for k_, v in
