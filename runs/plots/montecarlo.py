@@ -276,15 +276,19 @@ def report(study, qalpha_limits: dict, gimbal_limit_deg: float, out=None, n_wors
     a.text(0.0, 1.0, "\n".join(lines), va="top", family="monospace", fontsize=9.5)
     a = fig.add_subplot(gs[0, 1])
     fc = st.get("failure_classes", {})
-    names = [c for c in fc if fc[c]] or list(fc)[:1]
+    names = [c for c in fc if fc[c]]
     import textwrap
-    a.barh([textwrap.fill(c, 20) for c in names], [fc.get(c, 0) for c in names],
-           color=[CLASS_COLORS.get(c, "k") for c in names])
-    for y, c in enumerate(names):
-        a.text(fc.get(c, 0), y, f" {fc.get(c, 0)}", va="center", fontsize=8)
-    a.set_xlabel("runs")
+    if names:
+        a.barh([textwrap.fill(c, 20) for c in names], [fc.get(c, 0) for c in names],
+               color=[CLASS_COLORS.get(c, "k") for c in names])
+        for y, c in enumerate(names):
+            a.text(fc.get(c, 0), y, f" {fc.get(c, 0)}", va="center", fontsize=8)
+        a.set_xlabel("runs")
+        a.invert_yaxis()
+    else:                                   # no failed run: say so instead of an empty bar chart
+        a.axis("off")
+        a.text(0.5, 0.5, "no failed run", ha="center", va="center", fontsize=11, transform=a.transAxes)
     a.set_title("failures by class (first cause in time)", fontsize=10)
-    a.invert_yaxis()
     axes = [fig.add_subplot(gs[1, 0]), fig.add_subplot(gs[1, 1]), fig.add_subplot(gs[2, 0]), fig.add_subplot(gs[2, 1])]
     _margin_panels(axes, t, qalpha_limits, gimbal_limit_deg, 40)
     a = fig.add_subplot(gs[3, :])
@@ -350,7 +354,12 @@ def replan_comparison(cmp_: dict, out) -> Path:
         ax[1].barh(np.arange(len(classes)) + (i - 0.5) * w, [fc.get(c, 0) for c in classes], height=w,
                    color=f"C{i}", label=nm.replace("_", " "))
     ax[1].set(yticks=np.arange(len(classes)), yticklabels=classes, xlabel="failed runs (first cause)")
-    ax[1].legend(fontsize=7)
+    if classes:
+        ax[1].legend(fontsize=7)
+    else:                                   # no failed run in either study
+        ax[1].axis("off")
+        ax[1].text(0.5, 0.5, "no failed run\nin either study", ha="center", va="center", fontsize=11,
+                   transform=ax[1].transAxes)
     for k, (key, lab) in enumerate((("propellant_margin_kg", "propellant margin, all runs (fuel pad) [t]"),
                                     ("on_orbit_mass_kg", "on-orbit mass of the successes [t]"))):
         a = ax[2 + k]
