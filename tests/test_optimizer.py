@@ -106,6 +106,21 @@ def test_iteration_log_and_result():
     assert all(b < a for a, b in zip(fs, fs[1:]))       # monotone decrease
     assert "it" in r.log_table().splitlines()[0]
     assert r.success and r.message
+    # the final gradient norm is the projected gradient at the returned point, not the last log line's
+    g = rosen_grad(r.x)
+    assert r.grad_norm_final == pytest.approx(np.max(np.abs(g)), rel=1e-12, abs=1e-300)
+    assert r.grad_norm_final <= 1e-8 < r.grad_norm_start
+
+
+def test_final_gradient_norm_is_the_returned_points_when_no_step_is_accepted():
+    # started at the minimum: no iteration, no log line; the final norm is the gradient there (0), and a restart
+    # that replaces grad_norm_start (gnc.planning.design) cannot make it read as the original start's
+    r = minimize_cg(rosen_batch, [1.0, 1.0], scale=[1, 1], jac=rosen_grad, gtol=1e-8)
+    assert r.log == () and r.grad_norm_final == 0.0 == r.grad_norm_start
+    x0 = [0.5, 0.5]
+    r = minimize_cg(rosen_batch, x0, scale=[1, 1], jac=rosen_grad, gtol=1e-8, max_iter=1)
+    assert r.grad_norm_final == pytest.approx(np.max(np.abs(rosen_grad(r.x))), rel=1e-12)
+    assert r.grad_norm_start == pytest.approx(np.max(np.abs(rosen_grad(np.array(x0)))), rel=1e-12)
 
 
 def test_bad_input():

@@ -84,6 +84,7 @@ class OptimizeResult:
     log: tuple = field(default_factory=tuple)
     wall_time_s: float = 0.0
     grad_norm_start: float = float("nan")   # scaled projected gradient at the start point (inf-norm)
+    grad_norm_final: float = float("nan")   # the same at the returned point x (also when no step was accepted)
 
     @property
     def success(self) -> bool:
@@ -343,7 +344,8 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
     assert np.all(x >= lower) and np.all(x <= upper)
     return OptimizeResult(x=x, f=float(fx), grad=g, iterations=max(it, 0), function_evaluations=ev.nfev,
                           batch_calls=ev.ncall, status=status, message=STATUS_MESSAGES[status], log=tuple(log),
-                          wall_time_s=time.perf_counter() - t_start, grad_norm_start=g0_norm)
+                          wall_time_s=time.perf_counter() - t_start, grad_norm_start=g0_norm,
+                          grad_norm_final=float(np.max(np.abs(gp * scale))) if n else 0.0)
 
 
 def hessian_preconditioner(fun, x, lower, upper, h, rel_floor: float = 1e-6):

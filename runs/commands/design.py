@@ -129,8 +129,7 @@ def main(args) -> int:
         "optimizer_status": res.optimizer.status,
         "optimizer_message": res.optimizer.message,
         "gradient_norm_start": res.optimizer.grad_norm_start,
-        "gradient_norm_final": (res.optimizer.log[-1].grad_norm if res.optimizer.log
-                                else res.optimizer.grad_norm_start),
+        "gradient_norm_final": res.optimizer.grad_norm_final,
         "flight_path_excess_rad2_s": float(problem.evaluate(res.x[None, :]).flight_path_excess[0]),
         "q_end_Pa": float(problem.evaluate(res.x[None, :]).q_end_Pa[0]),
         "q_end_max_Pa": problem.q_end_max_Pa,
