@@ -168,8 +168,9 @@ def test_site_radius_is_the_sixdof_sites():
 
 @pytest.mark.xfail(strict=True, reason="issue 20: the 6DOF flying the design carries 0.57 % less than predicted "
                    "(158,541 against 159,457 kg, with the flight performance reserve and the flight software's "
-                   "default law, the tracking set; 1.12 % with the former step law). What is left is made in the "
-                   "kick and its blend (0-22 s) and while Q-alpha limiting holds (35-60 s): README, trajectory design")
+                   "default law, the tracking set; 1.12 % with the former step law). Where it is made: "
+                   "README, trajectory design (session 8: the earlier 0-22 s / 35-60 s attribution rested on "
+                   "the comparison tools' unsigned flight-path angle and geocentric restart vertical)")
 def test_like_for_like_prediction_matches_the_sixdof(lfl_problem):
     # issue 17.1 acceptance: the design model of `flightsim design` within 0.2 % of the 6DOF flying the design
     # from lift-off (measured with the earlier ASSUMED budget +0.156 %: 166,117 kg predicted, 165,859 kg flown;

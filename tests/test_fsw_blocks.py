@@ -108,25 +108,31 @@ def test_onboard_block_thrust_force_with_distinct_deflections(model):
     assert np.allclose(onb.M_thr, Mt, rtol=1e-12, atol=1e-9 * np.abs(Mt).max())
 
 
-def test_air_data_block_recovers_alpha_and_wind(model):
-    """A vehicle climbing at 30 deg through a 40 m/s horizontal headwind at 2 deg of aerodynamic alpha: the
-    normal force of the CN table is handed in as the sensed aerodynamic force; the horizontal-wind closure
-    returns that alpha and wind (two fixed-point iterations from zero wind: 1e-3 rad, 1 m/s; loop gain
-    2 alpha cot(gamma_air) ~ 0.1 per iteration)."""
+def _pitch_plane_climb(model, rho, a_snd, V, gam, alpha, wind_n):
+    """The air-data tests' flight: unit mass, air-relative speed V at flight-path angle gam in the north-down pitch
+    plane, body pitched gam + alpha, a horizontal wind wind_n (Earth-relative = air + wind). Returns the onboard
+    table, the ONBOARD and NAV messages, C_BN and the Earth-relative velocity."""
     tab = pack_onboard(model)
     onb = MSG.record(MSG.ONBOARD)
-    onb.m, onb.rho, onb.a_snd, onb.cfg, onb.n_groups = 1.0, 0.5, 320.0, 0, model.n_groups
-    gam, alpha, wind_n = 30 * DEG, 2 * DEG, -40.0
-    # air-relative velocity in NED (pitch plane north-down), Earth-relative = air + wind
-    V = 400.0
-    v_air = np.array([V * math.cos(gam), 0.0, -V * math.sin(gam)])
-    v_N = v_air + np.array([wind_n, 0.0, 0.0])
+    onb.m, onb.rho, onb.a_snd, onb.cfg, onb.n_groups = 1.0, rho, a_snd, 0, model.n_groups
+    v_N = np.array([V * math.cos(gam) + wind_n, 0.0, -V * math.sin(gam)])
     th = gam + alpha
     CBN = np.array([[math.cos(th), 0.0, -math.sin(th)], [0.0, 1.0, 0.0], [math.sin(th), 0.0, math.cos(th)]])
     nav = MSG.record(MSG.NAV)
     nav.C_BN[:] = CBN
     nav.C_BI[:] = CBN
     nav.v_N[:] = v_N
+    return tab, onb, nav, CBN, v_N
+
+
+def test_air_data_block_recovers_alpha_and_wind(model):
+    """A vehicle climbing at 30 deg through a 40 m/s horizontal headwind at 2 deg of aerodynamic alpha: the
+    normal force of the CN table is handed in as the sensed aerodynamic force; the horizontal-wind closure
+    returns that alpha and wind (two fixed-point iterations from zero wind: 1e-3 rad, 1 m/s; loop gain
+    2 alpha cot(gamma_air) ~ 0.1 per iteration)."""
+    gam, alpha, wind_n = 30 * DEG, 2 * DEG, -40.0
+    V = 400.0
+    tab, onb, nav, CBN, v_N = _pitch_plane_climb(model, 0.5, 320.0, V, gam, alpha, wind_n)
     S, M, A, CN, _ = model.aero[0]
     mach = V / 320.0
     cn = np.interp(alpha, A, np.array([np.interp(mach, M, CN[:, k]) for k in range(A.size)]))
@@ -148,18 +154,8 @@ def test_air_data_block_below_q_min_returns_the_attitude_alpha_and_the_previous_
     attack, the previous wind estimate and the Mach number of the Earth-relative speed against that wind, exactly
     (the closure's iterations are skipped there; with zero weight they would add exact zeros). The same climb
     as above at 60 km (rho 3e-4 kg/m^3: q = 24 Pa), a previous wind of (12, -7, 0.5) m/s."""
-    tab = pack_onboard(model)
-    onb = MSG.record(MSG.ONBOARD)
-    onb.m, onb.rho, onb.a_snd, onb.cfg, onb.n_groups = 1.0, 3.0e-4, 315.0, 0, model.n_groups
     gam, alpha = 30 * DEG, 2 * DEG
-    V = 400.0
-    v_N = np.array([V * math.cos(gam), 0.0, -V * math.sin(gam)])
-    th = gam + alpha
-    CBN = np.array([[math.cos(th), 0.0, -math.sin(th)], [0.0, 1.0, 0.0], [math.sin(th), 0.0, math.cos(th)]])
-    nav = MSG.record(MSG.NAV)
-    nav.C_BN[:] = CBN
-    nav.C_BI[:] = CBN
-    nav.v_N[:] = v_N
+    tab, onb, nav, CBN, v_N = _pitch_plane_climb(model, 3.0e-4, 315.0, 400.0, gam, alpha, 0.0)
     nav.dv_I[:] = CBN.T @ np.array([0.0, 0.0, -0.3])
     wind_prev = np.array([12.0, -7.0, 0.5])
     air = MSG.record(MSG.AIR)
