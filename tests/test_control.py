@@ -167,6 +167,37 @@ def test_pitch_loop_margins_meet_requirement_over_the_envelope():
     assert margins(L)["gm_up_db"] < margins(loop_transfer(c1, g, rc))["gm_up_db"]
 
 
+def test_margin_model_feed_forward_is_the_flown_aero_trim():
+    """The margins' aerodynamic-moment feed-forward path is the flight software's ``aero_trim_s`` + control law
+    (``- M_ff / b_y``): driven by the same angle-of-attack history (the moment J_yy M_alpha alpha), the difference
+    of the controller's commands with and without it equals what the flown block feeds forward, frame by frame
+    (round-off: 1e-12 relative). A changed filter, fraction or sign in either fails it."""
+    rc = design_rate_filter()
+    g = C.AttitudeGains()
+    c = PitchCondition("max Q", 66, 450, 3.2e4, 1.4, 1.3e6, 6.0e8, 2.5e7, 31.5, 131.3, 2.5, 64.2, 31.5)
+    dt, k_ff, tau = 0.1, 0.8, 0.5
+    from gnc.control.margins import fsw_pitch_controller
+    Kf = fsw_pitch_controller(c, g, rc, dt, k_ff, tau)
+    K0 = fsw_pitch_controller(c, g, rc, dt)
+    n = 60
+    alpha = 0.01 * np.sin(0.3 * np.arange(n)) + 0.002 * np.arange(n) / n
+    u = np.zeros((3, n))
+    u[2] = alpha
+    yf = np.asarray(control.forced_response(Kf, U=u).outputs).ravel()
+    y0 = np.asarray(control.forced_response(K0, U=u).outputs).ravel()
+    p = np.zeros(1, C.CTRL_PARAMS).view(np.recarray)[0]
+    p["ma_ff"], p["ma_tau"] = k_ff, tau
+    s = np.zeros(1, C.CTRL_STATE).view(np.recarray)[0]
+    b_y = c.K_v * c.Iyy
+    flown = np.array([-C.aero_trim_s.py_func(p, s, dt, 2.0, c.Iyy * c.M_alpha * a) / b_y for a in alpha])
+    assert np.max(np.abs(flown)) > 1e-3
+    np.testing.assert_allclose(yf - y0, flown, rtol=1e-10, atol=1e-12 * np.max(np.abs(flown)))
+    # the feed-forward cancels part of the unstable moment: the lower gain margin rises, the phase margin falls
+    mf = margins(loop_transfer(c, g, rc, dt, 1.0, tau))
+    m0 = margins(loop_transfer(c, g, rc, dt))
+    assert mf["gm_low_db"] > m0["gm_low_db"] + 0.5 and mf["pm_deg"] < m0["pm_deg"] and mf["stable"]
+
+
 def test_bad_gains_refused():
     with pytest.raises(InputError):
         C.AttitudeGains(K_N=(1.0, 2.0))
@@ -179,7 +210,7 @@ def test_aero_trim_feed_forward_is_a_zoh_low_pass_of_the_estimated_moment():
     phases 1-3 (after n frames of a constant M: M (1 - a^n)), decaying with the same filter once the phase is 4;
     ma_ff = 0 (the default of control_params): none."""
     p = C.control_params(C.AttitudeGains(), 0.0, aero_ff=1.0, aero_ff_tau_s=0.1)[0]
-    s = np.zeros(1, C.CTRL_STATE)[0]
+    s = np.zeros(1, C.CTRL_STATE).view(np.recarray)[0]
     a = math.exp(-1.0)
     M = 2.0e6
     for n in range(1, 6):

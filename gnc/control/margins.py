@@ -11,7 +11,10 @@ Plant (pitch plane, rigid body, small perturbations about a trimmed flight condi
 discretised with ZOH at the 0.1 s frame (the commands are held over a frame). The flight software is modelled
 exactly as implemented: the rate estimator (first-order complementary filter on the attitude differences and the
 predicted angular acceleration ``K_v delta + M_alpha alpha``), the PI attitude law and the rate loop
-``delta_cmd = (K_N / K_v) (K_P e + K_I sum(e) T - w_hat)``. The loop is broken at the nozzle command; gain
+``delta_cmd = (K_N / K_v) (K_P e + K_I sum(e) T - w_hat)``, and (phases 1-3, before the separation pre-trim)
+the aerodynamic-moment feed-forward of the trim (``gnc.control.attitude.aero_trim_s``): the estimated moment
+``J_yy M_alpha alpha`` low-passed, ``x+ = a x + (1 - a) k_ff M_alpha alpha`` (``a = exp(-T / tau)``), subtracted
+as ``- x+ / K_v`` (an alpha feedback path: it cancels the unstable moment after the filter's lag). The loop is broken at the nozzle command; gain
 margins are reported on both sides (an aerodynamically unstable vehicle has a lower gain margin too: the loop
 gain may neither rise nor fall by that factor), phase margin at the gain crossover(s).
 """
@@ -76,46 +79,52 @@ def pitch_plant(c: PitchCondition):
     return control.ss(A, B, C, np.zeros((3, 1)))
 
 
-def fsw_pitch_controller(c: PitchCondition, gains: AttitudeGains, rate_coeffs, dt: float):
+def fsw_pitch_controller(c: PitchCondition, gains: AttitudeGains, rate_coeffs, dt: float,
+                         aero_ff: float = 0.0, aero_ff_tau_s: float = 0.5):
     """Discrete state space of the pitch flight software: inputs [theta, delta_meas, alpha], output delta_cmd.
 
-    States: previous theta, rate-filter state, integral of the error. Error e = -theta (regulation about the
-    condition); rate estimate ``w = a w + b1 (theta - theta_prev)/T + b2 (K_v delta + M_alpha alpha)``.
+    States: previous theta, rate-filter state, integral of the error, the aerodynamic-moment feed-forward's
+    low-pass (per unit J_yy). Error e = -theta (regulation about the condition); rate estimate
+    ``w = a w + b1 (theta - theta_prev)/T + b2 (K_v delta + M_alpha alpha)``; feed-forward
+    ``x+ = a_m x + (1 - a_m) aero_ff M_alpha alpha``, ``a_m = exp(-T / aero_ff_tau_s)``, in the command as
+    ``- x+ / K_v`` (``gnc.control.attitude.aero_trim_s`` and ``control_law_w``: ``(J_yy wdot - M_ff) / b_y``).
 
     Arguments: c the PitchCondition; gains the AttitudeGains; rate_coeffs the RateFilterCoeffs (ZOH design of
-    the rate filter); dt the frame [s].
+    the rate filter); dt the frame [s]; aero_ff the feed-forward's fraction (0: none, the flight software's
+    ``aero_moment_ff`` in phases 1-3 before the separation pre-trim, 0 after); aero_ff_tau_s its time constant
+    [s] (0: unfiltered).
     """
     import control
 
     a, b1, b2 = rate_coeffs.a, rate_coeffs.b1, rate_coeffs.b2
     Kn, Kp, Ki = gains.K_N[1], gains.K_P[1], gains.K_I[1]
     Kv, Ma = c.K_v, c.M_alpha
-    # x = [theta_prev, w, I]; u = [theta, delta, alpha]
+    am = math.exp(-dt / aero_ff_tau_s) if aero_ff_tau_s > 0 else 0.0
+    # x = [theta_prev, w, I, m]; u = [theta, delta, alpha]
     # w+ = a w + b1/T theta - b1/T theta_prev + b2 Kv delta + b2 Ma alpha ; output uses w+ (as implemented)
-    # I+ = I - theta T ; delta_cmd = Kn/Kv (-Kp theta + Ki I+ - w+)
-    A = np.array([[0.0, 0.0, 0.0], [-b1 / dt, a, 0.0], [0.0, 0.0, 1.0]])
-    B = np.array([[1.0, 0.0, 0.0], [b1 / dt, b2 * Kv, b2 * Ma], [-dt, 0.0, 0.0]])
+    # I+ = I - theta T ; m+ = am m + (1 - am) k_ff Ma alpha ; delta_cmd = Kn/Kv (-Kp theta + Ki I+ - w+) - m+/Kv
+    A = np.array([[0.0, 0.0, 0.0, 0.0], [-b1 / dt, a, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, am]])
+    B = np.array([[1.0, 0.0, 0.0], [b1 / dt, b2 * Kv, b2 * Ma], [-dt, 0.0, 0.0],
+                  [0.0, 0.0, (1.0 - am) * aero_ff * Ma]])
     g = Kn / Kv
-    # output with w+ and I+ substituted
-    Cw = A[1]
-    Dw = B[1]
-    CI = A[2]
-    DI = B[2]
-    C = g * (Ki * CI - Cw)[None, :]
-    D = g * (np.array([-Kp, 0.0, 0.0]) + Ki * DI - Dw)[None, :]
+    # output with w+, I+ and m+ substituted
+    C = (g * (Ki * A[2] - A[1]) - A[3] / Kv)[None, :]
+    D = (g * (np.array([-Kp, 0.0, 0.0]) + Ki * B[2] - B[1]) - B[3] / Kv)[None, :]
     return control.ss(A, B, C, D, dt)
 
 
-def loop_transfer(c: PitchCondition, gains: AttitudeGains, rate_coeffs, dt: float = 0.1):
+def loop_transfer(c: PitchCondition, gains: AttitudeGains, rate_coeffs, dt: float = 0.1, aero_ff: float = 0.0,
+                  aero_ff_tau_s: float = 0.5):
     """Open loop broken at the nozzle command, discrete SISO: ``L = -K P_d`` (negative feedback convention).
 
     Arguments: c the PitchCondition; gains the AttitudeGains; rate_coeffs the RateFilterCoeffs; dt the frame
-    [s]. The plant is discretised by ZOH at dt (python-control), so the margins include the frame's delay.
+    [s]; aero_ff, aero_ff_tau_s the aerodynamic-moment feed-forward (``fsw_pitch_controller``). The plant is
+    discretised by ZOH at dt (python-control), so the margins include the frame's delay.
     """
     import control
 
     Pd = control.c2d(pitch_plant(c), dt, "zoh")
-    K = fsw_pitch_controller(c, gains, rate_coeffs, dt)
+    K = fsw_pitch_controller(c, gains, rate_coeffs, dt, aero_ff, aero_ff_tau_s)
     return -(K * Pd)
 
 

@@ -4,8 +4,11 @@ flight conditions of the nominal A.L.S. ascent (python-control; README tables).
     python -m runs.studies.atmospheric_margins [--out out/atmospheric_margins]
 
 The flight conditions (airspeed, Q, Mach, thrust) come from the nominal closed-loop ascent of
-``runs.wiring.atmospheric_ascent`` (design: bucket profile, 60 % Van69); mass properties, thrust arm and aerodynamic
-derivatives from the flight software's onboard model. Requirement: gain margin >= 6 dB on both sides (the vehicle
+``runs.wiring.atmospheric_ascent`` (the mission file's design shape flown as the bucket profile in 60 % Van69, the
+default law); mass properties, thrust arm and aerodynamic derivatives from the flight software's onboard model. The
+control law is the one flown at each condition: with the aerodynamic-moment feed-forward of the trim
+(``aero_moment_ff``, low-passed ``aero_moment_ff_tau_s``) in phases 1-3 before the separation pre-trim, without
+it after (``gnc.control.attitude.aero_trim_s``); the table also gives the loop without it. Requirement: gain margin >= 6 dB on both sides (the vehicle
 is aerodynamically unstable, so the loop is conditionally stable) and phase margin >= 30 deg.
 """
 
@@ -29,16 +32,21 @@ from runs.wiring import atmospheric_ascent as A
 
 
 def flight_conditions(args=None, with_model: bool = False):
-    """Fly the nominal ascent and return the five (six) pitch-loop conditions (with ``with_model``: and the
-    onboard model they were taken from)."""
-    args = args or argparse.Namespace(vehicle="als", theta_f=89.0, alpha1=7.0, alpha2=6.5, t_end=None)
+    """Fly the nominal ascent and return the six pitch-loop conditions and the aerodynamic-moment feed-forward
+    flown at each, ``[(aero_ff, aero_ff_tau_s), ...]`` (with ``with_model``: and the onboard model they were taken
+    from). args: vehicle, theta_f, alpha1, alpha2 [deg] (None: the mission file's shape), t_end [s]."""
+    args = args or argparse.Namespace(vehicle="als", theta_f=None, alpha1=None, alpha2=None, t_end=None)
     veh, mis, site, winds, model = A.build(args)
+    for k, v in (("theta_f", mis.kick_theta_f_rad), ("alpha1", mis.alpha1_rad), ("alpha2", mis.alpha2_rad)):
+        if getattr(args, k, None) is None:
+            setattr(args, k, math.degrees(v))
     t_sep = A.booster_separation_time(model)
     if args.t_end is None:
         args.t_end = mis.peg_start_time(t_sep)         # the mission's PEG-engagement rule
     ic, _ = A.initial_state(site, model)
-    fsw = AscentFlightSoftware(model, site, A.guidance_config(args, mis, "bucket", t_sep=t_sep),
-                               separation_pretrim=separation_pretrim(model))
+    cfg = A.guidance_config(args, mis, "bucket", t_sep=t_sep)
+    pretrim = separation_pretrim(model)
+    fsw = AscentFlightSoftware(model, site, cfg, separation_pretrim=pretrim)
     res = Simulation(veh, flight_software=fsw, wind=winds[mis.design_wind_scale]).run(ic, args.t_end + 0.5)
     t = res.t
     mach = res["mach"][0]
@@ -58,17 +66,23 @@ def flight_conditions(args=None, with_model: bool = False):
     conds = [at("lift-off (+1 s)", k_lo), at("transonic (M = 1)", k_tr), at("max Q", k_q),
              at("booster separation (-0.5 s)", k_sb, False), at("booster separation (+0.5 s, core)", k_sa, True),
              at("end of phase 3", k_end, True)]
-    return (conds, model) if with_model else conds
+    t_pre = pretrim[0] if pretrim else math.inf
+    ffs = [(cfg.aero_moment_ff if c.t < t_pre else 0.0, cfg.aero_moment_ff_tau_s) for c in conds]
+    return (conds, ffs, model) if with_model else (conds, ffs)
 
 
-def table(conds, gains=None, dt=0.1):
+def table(conds, ffs=None, gains=None, dt=0.1):
+    """Margins at each condition with the feed-forward flown there (ffs, ``flight_conditions``; None: none) and,
+    where one is flown, without it (keys ``*_no_ff``)."""
     gains = gains or AttitudeGains()
     rc = design_rate_filter(dt=dt)
     rows = []
-    for c in conds:
-        m = margins(loop_transfer(c, gains, rc, dt))
+    for c, (k_ff, tau) in zip(conds, ffs or [(0.0, 0.5)] * len(conds)):
+        m = margins(loop_transfer(c, gains, rc, dt, k_ff, tau))
+        m0 = margins(loop_transfer(c, gains, rc, dt)) if k_ff else m
         rows.append({"condition": c.name, "t_s": c.t, "mach": c.mach, "Q_kPa": c.Q / 1e3, "K_v_1_s2": c.K_v,
-                     "M_alpha_1_s2": c.M_alpha, **m})
+                     "M_alpha_1_s2": c.M_alpha, "aero_ff": k_ff, "aero_ff_tau_s": tau, **m,
+                     **{k + "_no_ff": v for k, v in m0.items()}})
     return rows
 
 
@@ -115,12 +129,19 @@ def yaw_table(conds, model, gains=None, dt=0.1):
 
 
 def markdown(rows) -> str:
+    ff = any("aero_ff" in r for r in rows)
     out = ["| condition | t [s] | Mach | Q [kPa] | K_v [1/s^2] | M_alpha [1/s^2] | GM up [dB] | GM down [dB] | "
-           "PM [deg] | crossover [rad/s] | stable |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+           "PM [deg] | crossover [rad/s] | stable |" + (" aero-moment ff | without it: GM up / down [dB], PM [deg] |"
+                                                        if ff else ""),
+           "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if ff else "")]
     for r in rows:
-        out.append(f"| {r['condition']} | {r['t_s']:.1f} | {r['mach']:.2f} | {r['Q_kPa']:.1f} | {r['K_v_1_s2']:.3f} | "
-                   f"{r['M_alpha_1_s2']:.3f} | {r['gm_up_db']:.1f} | {r['gm_low_db']:.1f} | {r['pm_deg']:.1f} | "
-                   f"{r['w_gc_rad_s']:.2f} | {'yes' if r['stable'] else 'NO'} |")
+        line = (f"| {r['condition']} | {r['t_s']:.1f} | {r['mach']:.2f} | {r['Q_kPa']:.1f} | {r['K_v_1_s2']:.3f} | "
+                f"{r['M_alpha_1_s2']:.3f} | {r['gm_up_db']:.1f} | {r['gm_low_db']:.1f} | {r['pm_deg']:.1f} | "
+                f"{r['w_gc_rad_s']:.2f} | {'yes' if r['stable'] else 'NO'} |")
+        if ff:
+            line += (f" {r['aero_ff']:g} (tau {r['aero_ff_tau_s']:g} s) | {r['gm_up_db_no_ff']:.1f} / "
+                     f"{r['gm_low_db_no_ff']:.1f}, {r['pm_deg_no_ff']:.1f} |" if r.get("aero_ff") else " none | |")
+        out.append(line)
     return "\n".join(out)
 
 
@@ -130,8 +151,8 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    conds, model = flight_conditions(with_model=True)
-    rows = table(conds)
+    conds, ffs, model = flight_conditions(with_model=True)
+    rows = table(conds, ffs)
     md = markdown(rows)
     print(md)
     (out / "margins.md").write_text(md + "\n")
