@@ -242,6 +242,61 @@ def test_planar_state_from_inertial_geometry():
     assert st.phase == 4 and st.attached == (True, False)
 
 
+def test_planar_state_from_inertial_uses_the_plumb_line_at_the_site():
+    """The model's vertical at lift-off is the site's plumb line (its gravity lies along it; on WGS-84 with J2 and
+    rotation the effective gravity is along the geodetic normal), so a vehicle rising along the geodetic normal
+    at Vandenberg (34.63 deg, azimuth 186.2 deg) is a vertical rise in the model: v_horizontal 0. With the
+    geocentric radial as the vertical (the former map) it is 0.180 deg off, v_horizontal = -30 sin(0.180 deg)
+    cos(6.2 deg) = -0.093 m/s (uprange). Bound 1e-9 m/s (the map is exact; rounding of 6.4e6 m positions and
+    30 m/s velocities is < 1e-8 m in position, 1e-12 in the unit vectors). A planar state put into ECI with
+    the same frame maps back to itself (1e-6 m, 1e-9 m/s: float rounding of the 6.4e6 m positions)."""
+    from flightsim.frames import ecef_from_geodetic
+    from flightsim.earth import Earth
+    E = Earth.wgs84()
+    lat, lon, az = 34.632 * DEG, -120.611 * DEG, 186.2 * DEG
+    r0 = np.asarray(ecef_from_geodetic(np.array([lat]), np.array([lon]), np.array([100.0]), E.a, E.f)).reshape(3)
+    R = float(np.linalg.norm(r0)) - 100.0
+    om = np.array([0.0, 0.0, E.omega])
+    up0, d0, n = P.pitch_plane_frame(r0, az, lat)
+    # geodetic normal: 0.180 deg from the geocentric radial at this latitude
+    assert math.degrees(math.acos(float(up0 @ r0) / np.linalg.norm(r0))) == pytest.approx(0.1797, abs=5e-4)
+    r = r0 + 100.0 * up0
+    v = 30.0 * up0 + np.cross(om, r)
+    st = P.planar_state_from_inertial(5.0, r, v, r0, az, lat, E.omega, R, (1.0,), (True,), phase=1)
+    assert abs(st.v_horizontal_m_s) < 1e-9
+    assert st.v_vertical_m_s == pytest.approx(30.0, abs=1e-9)
+    assert abs(st.downrange_m) < 1e-6 and st.alt_m == pytest.approx(100.0, abs=1e-6)
+    # round trip of a downrange state (phi, h, v_h, v_v) through the model frame
+    phi, h, vh, vv = 0.004, 20e3, 600.0, 450.0
+    u = math.sin(phi) * d0 + math.cos(phi) * up0
+    e = math.cos(phi) * d0 - math.sin(phi) * up0
+    r = r0 - R * up0 + (R + h) * u + 250.0 * n          # cross-range offset: projected out
+    v = vh * e + vv * u + np.cross(om, r)
+    st = P.planar_state_from_inertial(60.0, r, v, r0, az, lat, E.omega, R, (1.0,), (True,))
+    assert st.downrange_m == pytest.approx(R * phi, abs=1e-6)
+    assert st.alt_m == pytest.approx(h, abs=1e-6)
+    assert st.v_horizontal_m_s == pytest.approx(vh, abs=1e-9)
+    assert st.v_vertical_m_s == pytest.approx(vv, abs=1e-9)
+
+
+def test_sixdof_series_flight_path_angle_is_signed_in_the_pitch_plane():
+    """The 6DOF's flight-path angle compared with the model's is signed in the pitch plane: a vehicle moving
+    uprange (north for the 186.2 deg launch), 89 deg up from the uprange horizontal, has 91 deg, not 89 (the
+    unsigned atan2(-v_D, |v_h|) folds it back below 90). Exact geometry: bound 1e-12 rad."""
+    from runs.studies.predictive_vs_6dof import sixdof_series
+    az = 186.2 * DEG
+    g = np.array([89.0, 91.0, 45.0, 135.0]) * DEG
+    V = 50.0
+    vh = V * np.cos(g)                                    # along the launch direction (negative: uprange)
+    ch = {"vN_m_s": vh * math.cos(az), "vE_m_s": vh * math.sin(az), "vD_m_s": -V * np.sin(g),
+          "alpha_rad": np.zeros(4), "alt_m": np.zeros(4), "delta_core engines_pitch_rad": np.zeros(4)}
+    class Res(dict):
+        t = np.arange(4.0)
+        state_names = list(ch)
+    out = sixdof_series(Res({k: v[None, :] for k, v in ch.items()}), az)
+    assert np.max(np.abs(out["gamma"] - g)) < 1e-12
+
+
 def test_body_pointing_in_phase_4_costs_mass(als_run):
     mod, rows, r = als_run
     body = make_model(dt=1.0, exo_pointing="body").run(rows)

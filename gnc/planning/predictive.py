@@ -1623,29 +1623,45 @@ def planar_state_from_inertial(t_s: float, r_I, v_I, r0_I, azimuth_rad: float, l
 
     r_I, v_I: position [m] and velocity [m/s] in the inertial frame whose z axis is the Earth's rotation axis
     (ECI); r0_I: the launch site's ECI position at t = 0; azimuth_rad: launch azimuth (the pitch plane);
-    lat_rad: site latitude (for the local north at t = 0); radius_m: the model's sphere radius
-    (``PredictiveModel.radius_m``). The pitch plane is the plane of r0_I and the launch direction at t = 0; the
-    state is projected on it: downrange = radius x in-plane angle from r0_I, Earth-relative velocity
-    ``v - omega x r`` split along the local downrange horizontal and the local vertical. ``alt_m`` (default
-    ``|r| - radius``) lets the caller pass the 6DOF's geodetic altitude instead.
+    lat_rad: the site's geodetic latitude; radius_m: the model's sphere radius (``PredictiveModel.radius_m``).
+
+    The model's frame is placed as it is defined at lift-off: its vertical at the site is the site's plumb line,
+    the geodetic normal ``n0`` (the model's gravity, gravitation plus the Earth rotation's centrifugal part, is
+    along its own vertical; on WGS-84 with J2 and rotation the real effective gravity is along the geodetic
+    normal to 1e-4 deg, while the geocentric radial is 0.18 deg off it at 34.6 deg latitude). The map is rigid:
+    the site at (0, radius_m), the model's vertical axis along ``n0``, its downrange axis along the launch
+    direction ``d0`` (horizontal of ``n0`` at the azimuth), the pitch plane their span; the position relative to
+    the site is projected on it, the downrange angle ``phi`` is taken about the model's centre (``radius_m``
+    below the site along ``n0``), and the Earth-relative velocity ``v - omega x r`` is split along the model's
+    local vertical and downrange horizontal at ``phi``. So a vehicle rising along the plumb line is a vertical
+    rise in the model, and a planar state mapped into ECI by the same frame maps back to itself.
+    ``alt_m`` (default: the model's ``|(x, z)| - radius_m``) lets the caller pass the 6DOF's geodetic altitude.
     """
     r = np.asarray(r_I, float).reshape(3)
     v = np.asarray(v_I, float).reshape(3)
-    r0 = np.asarray(r0_I, float).reshape(3)
-    up0 = r0 / np.linalg.norm(r0)
-    zhat = np.array([0.0, 0.0, 1.0])
-    east0 = np.cross(zhat, up0)
-    east0 /= np.linalg.norm(east0)
-    north0 = np.cross(up0, east0)
-    d0 = math.cos(azimuth_rad) * north0 + math.sin(azimuth_rad) * east0
-    n = np.cross(up0, d0)
-    n /= np.linalg.norm(n)
-    u = r / np.linalg.norm(r)
-    phi = math.atan2(float(np.dot(np.cross(up0, u), n)), float(np.dot(up0, u)))
-    e = np.cross(n, u)
-    e /= np.linalg.norm(e)
-    v_rel = v - np.cross(omega_rad_s * zhat, r)
-    h = float(np.linalg.norm(r) - radius_m) if alt_m is None else float(alt_m)
+    up0, d0, _ = pitch_plane_frame(r0_I, azimuth_rad, lat_rad)
+    p = r - np.asarray(r0_I, float).reshape(3)
+    x = float(p @ d0)
+    z = radius_m + float(p @ up0)
+    phi = math.atan2(x, z)
+    u = math.sin(phi) * d0 + math.cos(phi) * up0
+    e = math.cos(phi) * d0 - math.sin(phi) * up0
+    v_rel = v - np.cross(np.array([0.0, 0.0, omega_rad_s]), r)
+    h = float(math.hypot(x, z) - radius_m) if alt_m is None else float(alt_m)
     return PlanarState(float(t_s), radius_m * phi, h, float(v_rel @ e), float(v_rel @ u), tuple(prop_kg),
                        tuple(attached), phase=phase, limiting_started=limiting_started,
                        t_kick_start_s=t_kick_start_s)
+
+
+def pitch_plane_frame(r0_I, azimuth_rad: float, lat_rad: float):
+    """(up0, d0, n) unit vectors in ECI of the predictive model's frame at lift-off (``planar_state_from_inertial``):
+    up0 the geodetic normal (plumb line) at the site r0_I of geodetic latitude lat_rad, d0 the launch direction
+    (horizontal, at azimuth_rad from north), n = up0 x d0 the pitch plane's normal."""
+    r0 = np.asarray(r0_I, float).reshape(3)
+    lon = math.atan2(float(r0[1]), float(r0[0]))
+    cl = math.cos(lat_rad)
+    up0 = np.array([cl * math.cos(lon), cl * math.sin(lon), math.sin(lat_rad)])
+    east0 = np.array([-math.sin(lon), math.cos(lon), 0.0])
+    north0 = np.cross(up0, east0)
+    d0 = math.cos(azimuth_rad) * north0 + math.sin(azimuth_rad) * east0
+    return up0, d0, np.cross(up0, d0)

@@ -71,9 +71,18 @@ def state_at(res, veh, mis, pmodel, k, phase):
                                       limiting_started=bool(lr.any()))
 
 
-def sixdof_series(res):
+def sixdof_series(res, azimuth_rad=None):
+    """The 6DOF's phase 1-3 channels compared with the predictive model's: angle of attack, flight-path angle,
+    height, core pitch deflection. The flight-path angle is the model's, signed in the pitch plane:
+    ``atan2(-v_D, v_N cos Az + v_E sin Az)`` from the Earth-relative NED velocity (geodetic vertical), above
+    90 deg when the vehicle moves uprange (an unsigned ``atan2(-v_D, hypot(v_N, v_E))`` folds those values back
+    below 90 deg). azimuth_rad: the pitch plane's azimuth (None: the A.L.S. mission's launch azimuth)."""
     import numpy as np
-    g = np.arctan2(-res["vD_m_s"][0], np.hypot(res["vN_m_s"][0], res["vE_m_s"][0]))
+    if azimuth_rad is None:
+        from vehicles.loader import load_mission
+        azimuth_rad = load_mission("als").azimuth_rad
+    vh = res["vN_m_s"][0] * np.cos(azimuth_rad) + res["vE_m_s"][0] * np.sin(azimuth_rad)
+    g = np.arctan2(-res["vD_m_s"][0], vh)
     # the core's pitch deflection: its lumped gimbal, or the mean of its engines' own gimbals
     core = [n for n in res.state_names if n.startswith("delta_core engines") and n.endswith("_pitch_rad")]
     return {"t": res.t, "alpha": res["alpha_rad"][0], "gamma": g, "h": res["alt_m"][0],
@@ -153,7 +162,7 @@ def main(argv=None):
     # runs.commands.design.site_geocentric_radius: the 6DOF's initial |r| to 0.05 m), the insertion radius unchanged
     r_site = float(np.linalg.norm([res["rx_m"][0, 0], res["ry_m"][0, 0], res["rz_m"][0, 0]])) - float(res["alt_m"][0, 0])
     t_peg = base.t_peg_s
-    six = sixdof_series(res)
+    six = sixdof_series(res, mis.azimuth_rad)
     k_end = int(np.argmin(np.abs(res.t - t_peg)))
     k_part = int(np.argmin(np.abs(res.t - a.partial_start)))
 
