@@ -1120,7 +1120,9 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea
     The four stages run in one loop around a single (inlined) derivative call: k1 holds the stage derivative, k2
     the weighted sum k1 + 2 k2 + 2 k3 + k4 of the textbook formula (accumulated in that order); xt the stage state.
     The actuator deflections are not RK4 states: their commands uc are held over the step, so each stage state
-    and the step's end get their exact values (``actuator_exact``) at the stage time.
+    and the step's end get their exact values (``actuator_exact``) at the stage time: evaluated once at t + h/2
+    (stages 1 and 2) and once at t + h (stage 3 and the end of the step). yd: a scratch row (>= the state's
+    length; no output is written here).
     """
     nx = xi.shape[0]
     nA = ea_i.shape[0]
@@ -1166,11 +1168,14 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea
                 k2[j] = k1[j]
                 xt[j] = xi[j] + hh * k1[j]
             _actuators_at(xi, xt, iD, nA, ea_f, uc, hh)
+            for j in range(iD, iD + 2 * nA):
+                yd[j] = xt[j]          # kept for stage 1 (yd: deriv_cs writes no output with want_y False)
         elif st == 1:
             for j in range(nx):
                 k2[j] = k2[j] + 2.0 * k1[j]
                 xt[j] = xi[j] + hh * k1[j]
-            _actuators_at(xi, xt, iD, nA, ea_f, uc, hh)
+            for j in range(iD, iD + 2 * nA):
+                xt[j] = yd[j]          # the same exact solution at t + h/2 as stage 0's
         elif st == 2:
             for j in range(nx):
                 k2[j] = k2[j] + 2.0 * k1[j]
@@ -1181,12 +1186,11 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea
                 k2[j] = k2[j] + k1[j]
     if table_out:
         return 4
-    _actuators_at(xi, k1, iD, nA, ea_f, uc, h)       # the deflections at the step's end (k1 is free now)
     h6 = h / 6.0
     for j in range(nx):
         xi[j] += h6 * k2[j]
     for j in range(iD, iD + 2 * nA):
-        xi[j] = k1[j]
+        xi[j] = xt[j]          # the deflections at the step's end: stage 3's (t + h), still in xt
     # quaternion renormalisation (keeps |q| = 1 to round-off)
     qn = math.sqrt(xi[6] * xi[6] + xi[7] * xi[7] + xi[8] * xi[8] + xi[9] * xi[9])
     for j in range(6, 10):

@@ -188,7 +188,15 @@ class SimResult:
         raise KeyError(f"no channel {name!r}; available: {', '.join(self.channels)}")
 
     def events_of(self, run: int = 0) -> list:
-        return [e for e in self.events if e["run"] == run]
+        """The events of one trajectory, in the order of ``events``. The events are indexed by run on the first
+        call (a batch's metrics ask for every run's: one pass over the events instead of one per run)."""
+        by_run = self.__dict__.get("_events_by_run")
+        if by_run is None:
+            by_run = {}
+            for e in self.events:
+                by_run.setdefault(e["run"], []).append(e)
+            object.__setattr__(self, "_events_by_run", by_run)     # a cache of the frozen result's own events
+        return list(by_run.get(run, ()))
 
     def to_dataframe(self, run: int = 0):
         """Time histories of one trajectory as a pandas DataFrame (rows after its end dropped)."""

@@ -213,6 +213,18 @@ def allocate_w(T, dx, dy, dz, ep, G, Mx, My, Mz, u, w):
     w: scratch of >= 36 floats (the Gram matrix S, its factors L and D, the kept axes, the right-hand side and
     the solves; the control block calls this every frame, without allocating).
     """
+    n_ok, e_l, ce, se = allocate_factor_w(T, dx, dy, dz, ep, G, w)
+    allocate_solve_w(T, dx, dy, dz, ep, G, Mx, My, Mz, u, w, e_l, ce, se)
+    return n_ok
+
+
+@njit(**JIT)
+def allocate_factor_w(T, dx, dy, dz, ep, G, w):
+    """The moment-independent half of ``allocate_w``: the Gram matrix of the G thrust lines and its LDL^T factors
+    with the pivots dropped, into the scratch w (>= 36 floats: S [0:9], L [9:18], D [18:21], kept axes [21:24];
+    the rest zeroed). Returns ``(n_ok, e_l, ce, se)``: the number of axes with authority and the last pitch angle
+    met with its cos and sin (``allocate_solve_w`` starts from them). T, dx, dy, dz, ep, G as ``allocate_w``. The
+    control block factors once per frame and solves for yaw and roll (``control_law_w``)."""
     for k in range(36):
         w[k] = 0.0
     # lines at one pitch angle (every line but during the separation pre-trim): its cos and sin once
@@ -236,7 +248,6 @@ def allocate_w(T, dx, dy, dz, ep, G, Mx, My, Mz, u, w):
     # LDL^T in the order (2, 1, 0) with pivots dropped: solve S lam = M on the axes with authority
     order = (2, 1, 0)
     # w: S [0:9], L [9:18], D [18:21], kept axes [21:24] (1.0), col [24:27], y [27:30], lam [30:33], m [33:36]
-    w[33], w[34], w[35] = Mx, My, Mz
     n_ok = 0
     for ii in range(3):
         i = order[ii]
@@ -256,6 +267,16 @@ def allocate_w(T, dx, dy, dz, ep, G, Mx, My, Mz, u, w):
             n_ok += 1
             for jj in range(ii + 1, 3):
                 w[9 + 3 * order[jj] + i] = w[24 + order[jj]] / d
+    return n_ok, e_l, ce, se
+
+
+@njit(**JIT)
+def allocate_solve_w(T, dx, dy, dz, ep, G, Mx, My, Mz, u, w, e_l, ce, se):
+    """The moment's half of ``allocate_w`` on the factors ``allocate_factor_w`` left in w: u (G,2) = the pitch
+    and yaw deflection increments [rad] for the body moment (Mx, My, Mz) [N m] (w[24:36] written). e_l, ce, se:
+    the pitch angle whose cos and sin are at hand (NaN: none)."""
+    order = (2, 1, 0)
+    w[33], w[34], w[35] = Mx, My, Mz
     # forward (L y = m), diagonal, backward (L^T lam = z) over the kept axes
     for ii in range(3):
         i = order[ii]
@@ -287,7 +308,8 @@ def allocate_w(T, dx, dy, dz, ep, G, Mx, My, Mz, u, w):
             ce, se = math.cos(e_l), math.sin(e_l)
         u[a, 0] = T[a] * (dy[a] * ce * w[30] - (dz[a] * se + dx[a] * ce) * w[31] + dy[a] * se * w[32])
         u[a, 1] = T[a] * (-dz[a] * w[30] + dx[a] * w[32])
-    return n_ok
+
+
 
 
 @njit(**JIT)
@@ -582,11 +604,13 @@ def control_law_w(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, 
         base[g, 0] = rawp
         ep[g] = cant[g] + rawp
         on[g] = 1.0 if T[g] > 0 else 0.0
-    allocate_w(T, dxg, dy_, dzg, ep, G, Jxz * wdc2, 0.0, J2 * wdc2, delta_out, w)
+    # the yaw and the roll moments on one factorisation of the lines' geometry (allocate_w = factor + solve)
+    _n_ax, e_l, ce, se = allocate_factor_w(T, dxg, dy_, dzg, ep, G, w)
+    allocate_solve_w(T, dxg, dy_, dzg, ep, G, Jxz * wdc2, 0.0, J2 * wdc2, delta_out, w, e_l, ce, se)
     for g in range(G):
         base[g, 0] += delta_out[g, 0]
         base[g, 1] = delta_out[g, 1]
-    n_ax = allocate_w(T, dxg, dy_, dzg, ep, G, J0 * wdc0, 0.0, Jxz * wdc0, rollp, w)
+    allocate_solve_w(T, dxg, dy_, dzg, ep, G, J0 * wdc0, 0.0, Jxz * wdc0, rollp, w, e_l, ce, se)
     k = roll_scale_s(base, rollp, limit, on, G)
     s.k_roll = k
     sat_p = False
