@@ -108,6 +108,35 @@ def test_onboard_block_thrust_force_with_distinct_deflections(model):
     assert np.allclose(onb.M_thr, Mt, rtol=1e-12, atol=1e-9 * np.abs(Mt).max())
 
 
+@pytest.mark.parametrize("e_deg", [0.3, -0.45, 0.8, -2.5, 6.0])
+def test_actuator_average_is_the_mean_of_the_exact_lag(e_deg):
+    """The onboard block's frame average of the actuator (``actuator_average_s``, closed form) is the mean over
+    the frame of the truth's exact actuator solution (``flightsim.kernel.actuator_exact``, lag 0.05 s, rate 10
+    deg/s, 0.1 s frame) plus half the measured end's difference from the model's end: inside the band (|e| <=
+    0.5 deg), beyond it with the rate-limit corner inside the frame (0.8, -2.5 deg) and rate-limited all the frame
+    (6 deg). Reference: the composite trapezoid of actuator_exact on 40,001 points (error ~h^2 |d''| T / 12 <
+    1e-13 rad, the kink adds ~h^2 rate / 8 < 1e-11 rad); tolerance 1e-10 rad. The substep form of earlier
+    sessions (``actuator_average_substeps``) converges to it: 10 substeps within 0.4 % of |e| (their trapezoid
+    and the corner switched at a substep boundary), 100 within 0.005 %, and the error falls by >= 20 x."""
+    from flightsim.kernel import actuator_exact
+    from gnc.control.onboard import actuator_average_s, actuator_average_substeps
+    tau, rate, T = 0.05, 10.0 * DEG, 0.1
+    d0 = 0.4 * DEG
+    c = d0 + e_deg * DEG
+    s = np.linspace(0.0, T, 40001)
+    dec = np.exp(-s / tau)
+    d = np.array([actuator_exact(d0, c, si, tau, rate, di) for si, di in zip(s, dec)])
+    mean_exact = np.trapezoid(d, s) / T
+    d_end = d[-1] + 0.02 * DEG              # a measured end off the model's: half of it is added
+    got = actuator_average_s(d0, c, d_end, tau, rate, T)
+    assert got == pytest.approx(mean_exact + 0.5 * (d_end - d[-1]), abs=1e-10)
+    err10 = abs(actuator_average_substeps(d0, c, d_end, tau, rate, T, 10) - got)
+    err100 = abs(actuator_average_substeps(d0, c, d_end, tau, rate, T, 100) - got)
+    e = abs(e_deg) * DEG
+    assert err10 < 4e-3 * e and err100 < 5e-5 * e, (err10 / e, err100 / e)
+    assert err100 < err10 / 20.0 or err10 < 1e-12
+
+
 def _pitch_plane_climb(model, rho, a_snd, V, gam, alpha, wind_n):
     """The air-data tests' flight: unit mass, air-relative speed V at flight-path angle gam in the north-down pitch
     plane, body pitched gam + alpha, a horizontal wind wind_n (Earth-relative = air + wind). Returns the onboard

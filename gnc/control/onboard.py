@@ -233,8 +233,6 @@ class OnboardModel:
                          for x, a in zip(np.atleast_1d(mach), np.atleast_1d(alpha))])
 
 
-N_SUB = 10
-
 JIT = dict(cache=True, nogil=True, fastmath=False)
 
 
@@ -440,24 +438,58 @@ def bilinear_s(M, A, T, nM, nA, mach, alpha):
 
 @njit(**JIT)
 def actuator_average_s(d0, c, d_end, tau, rate, T):
-    """``actuator_average_e`` with its substep decay ``exp(-(T / 10) / tau)``: d0, c, d_end, tau, rate, T as
-    there; returns the mean deflection over the frame [rad]."""
-    h = T / 10
-    return actuator_average_e(d0, c, d_end, tau, rate, T, math.exp(-h / tau))
+    """``actuator_average_e`` with its frame constants ``E = exp(-T / tau)`` and ``W = (tau / T) (1 - E)``: d0,
+    c, d_end, tau, rate, T as there; returns the mean deflection over the frame [rad]."""
+    E = math.exp(-T / tau)
+    return actuator_average_e(d0, c, d_end, tau, rate, T, E, tau * (1.0 - E) / T)
 
 
 @njit(**JIT)
-def actuator_average_e(d0, c, d_end, tau, rate, T, e):
-    """Mean deflection over a frame [rad] of the actuator model (first-order lag tau [s], rate limit [rad/s],
-    N_SUB substeps) driven from the measured start d0 by the held command c, corrected by half the difference
-    between the measured end d_end and the model's end value.
+def actuator_average_e(d0, c, d_end, tau, rate, T, E, W):
+    """Mean deflection over a frame [rad] of the actuator model (first-order lag tau [s] with the rate limit
+    [rad/s], the truth's ``d' = clip((c - d) / tau, +-rate)``) driven from the measured start d0 by the held
+    command c, corrected by half the difference between the measured end d_end and the model's end value.
+
+    Closed form (the exact solution of ``flightsim.kernel.actuator_exact`` integrated over the frame): inside the
+    band ``|c - d0| <= rate tau`` the deflection is ``c - e exp(-s/tau)`` (e = c - d0), its mean ``c - e W`` and
+    its end ``c - e E``; beyond the band it moves at the rate limit until ``t1 = (|e| - rate tau) / rate``, then
+    decays towards c from ``c -+ rate tau`` (one exp). Earlier sessions averaged 10 substeps of the same model
+    (``actuator_average_substeps``; its trapezoid and the rate-limit corner at a substep boundary differ from
+    this by up to ~0.4 % of |e|, ``tests/test_fsw_blocks.py``).
 
     Arguments: d0, d_end the measured deflections at the start and end of the frame [rad]; c the held command
-    [rad]; tau [s], rate [rad/s] of the actuator; T the frame [s]; e the lag's decay over a substep,
-    ``exp(-(T / 10) / tau)`` (the onboard block evaluates it once per actuator for both axes).
+    [rad]; tau [s], rate [rad/s] of the actuator; T the frame [s]; E = ``exp(-T / tau)`` and W = ``(tau / T)
+    (1 - E)``, constants of the frame and the time constant (the onboard block evaluates them once per time
+    constant).
     """
-    nsub = 10
+    e = c - d0
+    band = rate * tau
+    if e > band or e < -band:
+        sg = 1.0 if e > 0.0 else -1.0
+        t1 = (abs(e) - band) / rate
+        if T <= t1:
+            d_T = d0 + sg * rate * T
+            mean = d0 + 0.5 * sg * rate * T
+        else:
+            r = T - t1
+            x = math.exp(-r / tau)
+            d_T = c - sg * band * x
+            mean = (d0 * t1 + 0.5 * sg * rate * t1 * t1 + c * r - sg * band * tau * (1.0 - x)) / T
+    else:
+        d_T = c - e * E
+        mean = c - e * W
+    return mean + 0.5 * (d_end - d_T)
+
+
+@njit(**JIT)
+def actuator_average_substeps(d0, c, d_end, tau, rate, T, nsub):
+    """The actuator average of earlier sessions, kept as the reference of ``actuator_average_e``: nsub substeps
+    of the lag (exact decay ``exp(-(T / nsub) / tau)`` inside the band, a rate-limited move beyond it, switched at
+    substep boundaries), their trapezoidal mean, plus half the measured end's difference from the model's end.
+    Converges to ``actuator_average_e`` as nsub grows (the trapezoid error falls as nsub^-2, the switching
+    error as nsub^-1). Arguments as ``actuator_average_e``; nsub (>= 1) the substeps."""
     h = T / nsub
+    e_sub = math.exp(-h / tau)
     d = d0
     acc = 0.5 * d
     for k in range(nsub):
@@ -465,7 +497,7 @@ def actuator_average_e(d0, c, d_end, tau, rate, T, e):
             step = min(rate * h, abs(c - d))
             d = d + (step if c > d else -step)
         else:
-            d = c + (d - c) * e
+            d = c + (d - c) * e_sub
         acc += d if k < nsub - 1 else 0.5 * d
     return acc / nsub + 0.5 * (d_end - d)
 
@@ -567,7 +599,7 @@ def onboard(p, s, tab, ts, first, dt, alt, delta_meas, delta_cmd_prev, engine_on
     Mtx = Mty = Mtz = 0.0
     # the last argument of each transcendental function and its value: actuators of one time constant, or at one
     # deflection, take the same value without evaluating it again (bit-identical)
-    tau_l, e_sub = math.nan, 0.0
+    tau_l, E_fr, W_fr = math.nan, 0.0, 0.0
     ep_l, cep, sep_ = math.nan, 0.0, 0.0
     ey_l, cey, sey = math.nan, 0.0, 0.0
     for a in range(G):
@@ -579,10 +611,10 @@ def onboard(p, s, tab, ts, first, dt, alt, delta_meas, delta_cmd_prev, engine_on
         if not first:
             if acts[a, 6] != tau_l:
                 tau_l = acts[a, 6]
-                hs = dt / 10
-                e_sub = math.exp(-hs / tau_l)          # actuator_average_s's decay, once for both axes
-            d0 = actuator_average_e(s.d_prev[a, 0], delta_cmd_prev[a, 0], d0, acts[a, 6], acts[a, 7], dt, e_sub)
-            d1 = actuator_average_e(s.d_prev[a, 1], delta_cmd_prev[a, 1], d1, acts[a, 6], acts[a, 7], dt, e_sub)
+                E_fr = math.exp(-dt / tau_l)          # actuator_average_s's frame constants, once for both axes
+                W_fr = tau_l * (1.0 - E_fr) / dt
+            d0 = actuator_average_e(s.d_prev[a, 0], delta_cmd_prev[a, 0], d0, acts[a, 6], acts[a, 7], dt, E_fr, W_fr)
+            d1 = actuator_average_e(s.d_prev[a, 1], delta_cmd_prev[a, 1], d1, acts[a, 6], acts[a, 7], dt, E_fr, W_fr)
         s.d_prev[a, 0] = delta_meas[a, 0]
         s.d_prev[a, 1] = delta_meas[a, 1]
         ep = acts[a, 3] + d0
@@ -632,18 +664,21 @@ def onboard(p, s, tab, ts, first, dt, alt, delta_meas, delta_cmd_prev, engine_on
         onb.trim_ok = False
 
 
-def actuator_frame_average(d0, c, d_end, tau, rate, T: float, n_sub: int = N_SUB):
-    """Mean deflection over a frame [rad] of the actuator model (``actuator_average_s``, N_SUB substeps) on
-    arrays (N,G,2); tau, rate (G,) given as (1,G,1) or (G,1) broadcast.
+def actuator_frame_average(d0, c, d_end, tau, rate, T: float, n_sub: int | None = None):
+    """Mean deflection over a frame [rad] of the actuator model on arrays (N,G,2): the closed form
+    (``actuator_average_s``, n_sub None) or the reference of n_sub substeps (``actuator_average_substeps``);
+    tau, rate (G,) given as (1,G,1) or (G,1) broadcast.
 
     Arguments: d0, d_end (N,G,2) measured deflections at the frame's start and end [rad]; c (N,G,2) held
-    commands [rad]; tau [s], rate [rad/s] the actuator; T the frame [s]; n_sub the substeps.
+    commands [rad]; tau [s], rate [rad/s] the actuator; T the frame [s]; n_sub None or the substeps (>= 1).
     """
-    if n_sub != N_SUB:
-        raise InputError("n_sub", n_sub, f"{N_SUB} (the compiled actuator model)")
+    if n_sub is not None and (int(n_sub) != n_sub or n_sub < 1):
+        raise InputError("n_sub", n_sub, "None (the closed form) or an integer >= 1 (substeps)")
     b = np.broadcast_arrays(np.asarray(d0, float), np.asarray(c, float), np.asarray(d_end, float),
                             np.asarray(tau, float), np.asarray(rate, float))
     out = np.empty(b[0].shape)
     for idx in np.ndindex(out.shape):
-        out[idx] = actuator_average_s(b[0][idx], b[1][idx], b[2][idx], b[3][idx], b[4][idx], float(T))
+        args = (b[0][idx], b[1][idx], b[2][idx], b[3][idx], b[4][idx], float(T))
+        out[idx] = (actuator_average_s(*args) if n_sub is None else
+                    actuator_average_substeps(*args, int(n_sub)))
     return out
