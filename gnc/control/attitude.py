@@ -273,8 +273,9 @@ def allocate_factor_w(T, dx, dy, dz, ep, G, w):
 @njit(**JIT)
 def allocate_solve_w(T, dx, dy, dz, ep, G, Mx, My, Mz, u, w, e_l, ce, se):
     """The moment's half of ``allocate_w`` on the factors ``allocate_factor_w`` left in w: u (G,2) = the pitch
-    and yaw deflection increments [rad] for the body moment (Mx, My, Mz) [N m] (w[24:36] written). e_l, ce, se:
-    the pitch angle whose cos and sin are at hand (NaN: none)."""
+    and yaw deflection increments [rad] for the body moment (Mx, My, Mz) [N m] (w[24:36] written). T, dx, dy, dz,
+    ep, G: the thrust lines as factored (``allocate_w``); e_l, ce, se: the pitch angle whose cos and sin are at
+    hand (NaN: none)."""
     order = (2, 1, 0)
     w[33], w[34], w[35] = Mx, My, Mz
     # forward (L y = m), diagonal, backward (L^T lam = z) over the kept axes
