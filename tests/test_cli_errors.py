@@ -131,6 +131,7 @@ CASES = [
     (["replan", "--times", "-1"], ["--times", "-1.0"]),
     (["replan", "--design-shape", "88", "14", "45"], ["--design-shape ALPHA_2", "45"]),
     (["replan", "--budget", "0"], ["--budget"]),
+    (["replan", "--qalpha-ceiling", "0"], ["--qalpha-ceiling", "psf-deg"]),
     (["nesc", "--case", "abc"], ["--case", "'abc'", "1-10"]),
     (["nesc", "--case", "11"], ["--case", "'11'"]),
     (["nesc", "--dt", "-0.01"], ["--dt"]),

@@ -116,16 +116,21 @@ def test_mass_properties_match_the_flown_mass(nominal):
     """Same burn model as the core (non-throttleable engines): the mass at a record time equals the flown mass
     to the round-off of the propellant integral (RK4 of a constant mass flow is exact). The vehicle flown is the
     mission's (payload net of the flight performance reserve, ``vehicles.load_vehicle_for_mission``); the vehicle
-    file's is 3,000 lb = 1,360.8 kg heavier at every time."""
+    file's is heavier by the mission's offload at every time (0 lb since session 9: the reserve's fixed point), and
+    a vehicle flying a 3,000 lb reserve 1,360.8 kg lighter."""
     from flightsim.constants import LB
-    from vehicles import load_vehicle_for_mission
+    from vehicles import load_mission, load_vehicle_for_mission
     r = nominal.result
     veh = load_vehicle_for_mission("als", "als")
+    off = load_mission("als").payload_offload_kg
+    light = load_vehicle_for_mission("als", "als", payload_offload_kg=3000.0 * LB)
     for t in (0.0, 50.0, 100.0, 149.0, 152.0, 300.0):
         k = int(np.argmin(np.abs(r.t - t)))
         assert mass_properties_at(veh, float(r.t[k])).mass_kg == pytest.approx(r["mass_kg"][0][k], rel=1e-9), t
         assert mass_properties_at("als", float(r.t[k])).mass_kg - r["mass_kg"][0][k] == pytest.approx(
-            3000.0 * LB, abs=1e-6 * r["mass_kg"][0][k]), t
+            off, abs=1e-6 * r["mass_kg"][0][k]), t
+        assert r["mass_kg"][0][k] - mass_properties_at(light, float(r.t[k])).mass_kg == pytest.approx(
+            3000.0 * LB - off, abs=1e-6 * r["mass_kg"][0][k]), t
 
 
 def test_dispersions_by_name_with_overrides():

@@ -17,10 +17,11 @@ from gnc.planning.optimizer import hessian_preconditioner, minimize_cg
 # --q-end-max 1e5`, i.e. without the mission's Q_end bound) with the calibrated mass budget (issue 20), PEG engaged by
 # the mission's rule (separation + 5 s), the flight software's thrust-offset trim in phases 1-2, at the mission's
 # designed launch azimuth (186.2 deg), the flight software's alpha cap around booster separation, the mission's
-# flight performance reserve (payload 3,000 lb lighter, vehicles.loader.load_vehicle_for_mission) and the blends of
-# the flight software's default law (the tracking set: 4 s kick end, 10 s separation-cap entry): 159,457 kg, alpha_2
-# on the flight software's 15 deg cap (with the former step law: 85.103 / 8.620 / 14.991 deg, 159,716 kg)
-X_OPT = np.array([84.82302461448597, 9.299826265594154, 15.0]) * DEG
+# flight performance reserve (its fixed point, 0 lb: the vehicle file's payload, vehicles.loader.
+# load_vehicle_for_mission) and the blends of the flight software's default law (the tracking set: 4 s kick end, 10 s
+# separation-cap entry): 159,512 kg, alpha_2 on the flight software's 15 deg cap (session 8, with the payload
+# 3,000 lb lighter: 84.823 / 9.300 / 15.0 deg, 159,457 kg; with the former step law: 85.103 / 8.620 / 14.991 deg)
+X_OPT = np.array([85.14273451499736, 9.077835142263211, 15.0]) * DEG
 
 
 @pytest.fixture(scope="module")
@@ -166,8 +167,8 @@ def test_site_radius_is_the_sixdof_sites():
     assert site_geocentric_radius(lat) == pytest.approx(6_371_270.31, abs=0.05)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 20: the 6DOF flying the design carries 0.57 % less than predicted "
-                   "(158,541 against 159,457 kg, with the flight performance reserve and the flight software's "
+@pytest.mark.xfail(strict=True, reason="issue 20: the 6DOF flying the design carries 0.58 % less than predicted "
+                   "(158,583 against 159,512 kg, with the flight performance reserve and the flight software's "
                    "default law, the tracking set; 1.12 % with the former step law). Where it is made: "
                    "README, trajectory design (session 8: the earlier 0-22 s / 35-60 s attribution rested on "
                    "the comparison tools' unsigned flight-path angle and geocentric restart vertical)")
@@ -215,9 +216,10 @@ def test_mission_default_shape_trades_mass_for_a_low_engagement_q(lfl_problem):
     # the end of phase 3 (PEG engagement) for the vehicle with thrust -2 % (design_q_end_max 60 psf = 2,873 Pa,
     # design_q_end_thrust_scale 0.98). Against the unbounded optimum X_OPT (whose flatter path reaches PEG
     # engagement at high Q with thrust -2 %) it gives up mass for a lofted path: measured Q_end with thrust -2 %
-    # 2,898 Pa (on the bound; the quadratic penalty leaves it 25 Pa above) against X_OPT's 26.3 kPa (whose core then
-    # runs dry before insertion in the model), and nominally 511 Pa against 969 Pa, for 0.7 % of the on-orbit mass
-    # (158,325 against 159,457 kg); the former default 86.45 / 8.18 / 8.35 deg: 11.8 kPa with thrust -2 %
+    # 2,899 Pa (on the bound; the quadratic penalty leaves it 26 Pa above) against X_OPT's 26.2 kPa (whose core then
+    # runs dry before insertion in the model), and nominally 510 Pa against 970 Pa, for 0.7 % of the on-orbit mass
+    # (158,369 against 159,512 kg, session 9, the full payload); the former default 86.45 / 8.18 / 8.35 deg: 11.8 kPa
+    # with thrust -2 %
     from runs.wiring.ascent import default_shape
     from vehicles.loader import load_mission
     mis = load_mission("als")

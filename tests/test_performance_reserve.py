@@ -20,16 +20,23 @@ from flightsim.constants import LB
 from flightsim.errors import InputError
 
 
-def test_the_mission_states_the_reserve_in_si():
+def test_the_mission_states_the_reserve_in_si(tmp_path):
     """One reader, the mission loader (vehicles.loader.Mission); the Monte Carlo's view of it is built from that."""
     from runs.wiring.mc_ascent import PerformanceReserve
     from vehicles import load_mission
+    # the A.L.S. file's reserve is its sizing's fixed point, 0 lb (session 9; its comment): the reader is checked on
+    # a copy stating 3,000 lb too, so that a unit slip cannot hide behind a zero
     m = load_mission("als")
-    assert m.payload_offload_kg == pytest.approx(3000.0 * LB, rel=1e-12) and m.reserve_success_probability == 0.9995
+    assert m.payload_offload_kg == 0.0 and m.reserve_success_probability == 0.9995
     r = PerformanceReserve.load("vehicles/als/mission.toml")
-    assert r.success_probability == 0.9995
-    assert r.payload_offload_kg == pytest.approx(3000.0 * LB, rel=1e-12)
+    assert r.success_probability == 0.9995 and r.payload_offload_kg == 0.0
     assert r.payload_element == "payload"
+    p = tmp_path / "m.toml"
+    txt = open("vehicles/als/mission.toml").read()
+    line = next(x for x in txt.splitlines() if x.startswith("payload_offload = "))
+    p.write_text(txt.replace(line, 'payload_offload = [3000.0, "lb"]'))
+    assert load_mission(str(p)).payload_offload_kg == pytest.approx(3000.0 * LB, rel=1e-12)
+    assert PerformanceReserve.load(str(p)).payload_offload_kg == pytest.approx(3000.0 * LB, rel=1e-12)
 
 
 def test_no_section_no_reserve_and_bad_values_refused(tmp_path):
@@ -59,21 +66,24 @@ def test_reserve_statistics_closed_form():
 
 
 def test_monte_carlo_flies_the_payload_lighter_by_the_offload():
-    """The nominal run (Van69 x 1.0, nothing else dispersed) with the mission's reserve against the same run (same
-    stored profile) without it: the vehicle the runs fly is the mission loader's (payload element 1,361 kg lighter,
-    known to the flight software; no mass delta of the truth), the margin at cutoff gains 0.8-0.95 of it (rocket
-    equation, module docstring) and the on-orbit mass drops by the rest (the payload is on orbit)."""
+    """The nominal run (Van69 x 1.0, nothing else dispersed) with a 3,000 lb reserve against the same run (same
+    stored profile) with the mission's (0 lb, its fixed point): the vehicle the runs fly is the mission loader's
+    (payload element 1,361 kg lighter, known to the flight software; no mass delta of the truth), the margin at
+    cutoff gains 0.8-0.95 of it (rocket equation, module docstring) and the on-orbit mass drops by the rest (the
+    payload is on orbit)."""
     import dataclasses
 
     from runs.wiring.mc_ascent import AscentMC
     from vehicles import load_vehicle, load_vehicle_for_mission
-    flight = AscentMC.design()
+    mission_flight = AscentMC.design()
+    assert mission_flight.payload_offload() == 0.0                      # the mission file's fixed point
+    flight = dataclasses.replace(mission_flight, payload_offload_kg=3000.0 * LB)
     off = flight.payload_offload()
     assert off == pytest.approx(3000.0 * LB)
     c = flight._ctx()
     _, deltas, _, _ = flight._vehicle(c, [{}])
     assert deltas.dry_mass_kg["payload"][0] == 0.0                      # not a dispersion: in the vehicle
-    ref = load_vehicle_for_mission("als", "als")
+    ref = load_vehicle_for_mission("als", "als", payload_offload_kg=off)
     for e_mc, e_ref, e_file in zip(c["b"].vehicle.elements, ref.elements, load_vehicle("als").elements):
         np.testing.assert_array_equal(e_mc.props, e_ref.props)          # one source: the mission loader
         if e_mc.name == "payload":
@@ -97,8 +107,8 @@ def test_loader_takes_the_offload_off_the_payload_body():
     from vehicles import load_vehicle, load_vehicle_for_mission, load_mission
     from vehicles.loader import performance_reserve_summary, with_payload_offload
     full, mis = load_vehicle("als"), load_mission("als")
-    v = load_vehicle_for_mission("als", mis)
     off = 3000.0 * LB
+    v = load_vehicle_for_mission("als", mis, payload_offload_kg=off)
     for a, b in zip(full.elements, v.elements):
         if a.name == "payload":
             k = 1.0 - off / a.props[0, 0]
@@ -153,8 +163,8 @@ def test_one_vehicle_for_the_ascent_the_design_and_the_replan():
     # the summary states the payload flown and the reserve (flightsim ascent's summary.json)
     from runs.wiring.ascent import fly
     s = fly(AscentSetup(record_dt=0.5)).summary
-    assert s["payload_kg"] == pytest.approx(97000.0 * LB, rel=1e-12)
-    assert s["performance_reserve"]["payload_offload_kg"] == pytest.approx(3000.0 * LB, rel=1e-12)
+    assert s["payload_kg"] == pytest.approx(100000.0 * LB, rel=1e-12)          # the fixed point: no offload
+    assert s["performance_reserve"]["payload_offload_kg"] == 0.0
     assert s["performance_reserve"]["payload_file_kg"] == pytest.approx(100000.0 * LB, rel=1e-12)
     assert s["performance_reserve"]["success_probability"] == 0.9995
 

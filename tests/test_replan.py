@@ -110,6 +110,35 @@ def test_splice_continuity():
     assert w.velocity_ned(np.array([8.002e3]))[0, 0] == 0.0
 
 
+def test_measured_wind_scale_and_extrapolation():
+    """The guard's wind (gnc.planning.replan): the ratio of the wind met so far to the pre-launch profile in the
+    pitch plane is exact for a profile that is a multiple of the pre-launch one below the current altitude (the
+    least-squares ratio of proportional samples), blind to the cross-wind, NaN without a pre-launch wind; the
+    extrapolated wind is the knowledge below the join and the pre-launch profile times the ratio above it."""
+    from gnc.planning.replan import extrapolated_wind, measured_wind_scale
+    az = math.radians(186.2)
+    c, s = math.cos(az), math.sin(az)
+    alt = np.array([0.0, 5e3, 12e3, 20e3, 30e3])
+    speed = np.array([0.0, 30.0, 65.0, 0.0, 0.0])
+
+    def along(k, cross=0.0):            # k x the headwind along the azimuth (blows towards the pad), plus a cross-wind
+        return WindProfile(alt, -k * speed * c - cross * s, -k * speed * s + cross * c)
+    pre = along(0.6)
+    for k in (0.3, 0.6, 1.35):
+        known = RadarWind(along(k, cross=20.0), pre).knowledge(60.0, 8.8e3)
+        assert measured_wind_scale(known, pre, 8.8e3, az) == pytest.approx(k / 0.6, rel=1e-9)
+        # a different pitch plane sees another ratio: the component is taken along the azimuth
+        assert measured_wind_scale(known, pre, 8.8e3, az + math.pi / 2) != pytest.approx(k / 0.6, rel=1e-3)
+    assert math.isnan(measured_wind_scale(pre, pre, 400.0, az))           # below the first sample altitude
+    calm = WindProfile(alt, np.zeros(5), np.zeros(5))
+    assert math.isnan(measured_wind_scale(pre, calm, 8.8e3, az))          # nothing to compare with
+    known = RadarWind(along(1.35), pre).knowledge(60.0, 8.8e3)
+    w = extrapolated_wind(known, pre, 8.8e3, 2.25)
+    h_lo, h_hi = np.array([1e3, 5e3, 8.7e3]), np.array([9e3, 12e3, 19e3, 25e3])
+    np.testing.assert_allclose(w.velocity_ned(h_lo), along(1.35).velocity_ned(h_lo), atol=1e-9)
+    np.testing.assert_allclose(w.velocity_ned(h_hi), 2.25 * pre.velocity_ned(h_hi), atol=1e-9)
+
+
 def test_config_refuses_bad_input():
     with pytest.raises(InputError):
         ReplanConfig(latency_frames=-1)
@@ -243,3 +272,46 @@ def test_thesis_story_optimum_shape_limit_rises(assumed_budget_vehicle, due_sout
     assert abs(s["final_orbit"]["perigee_alt_km"] * 1e3 - p["b"].mission.perigee_alt_m) < 100.0
     assert not s["reached_orbit"] and s["failure_class"] == "structural load exceeded"
     assert math.isnan(s["on_orbit_mass_kg"])
+
+
+def test_wind_guard_keeps_the_strong_headwind_flight():
+    """The mission's default flown in 1.35 x Van69 (designed for 0.6 x): from 60 s the wind met so far is 2.25 x the
+    pre-launch profile (radar knowledge: the truth below 8.8 km). Without the guard the prediction flies the
+    pre-launch profile above, sees margin, lowers the limit to 2,000 psf-deg, and the flight is lost (the relief
+    flattens the path in the strong headwind: Q at PEG engagement 10.5 against 3.5 kPa, the core runs dry before
+    the target). With the guard's wind the prediction flies that profile times 2.25 above and its mass rises with
+    the limit: under the structure's limit load as ceiling (what `flightsim replan` and the Monte Carlo fly) the
+    re-plan keeps 2,750 and the flight is the open-loop one; without the ceiling it raises the limit and carries
+    more (measured 2,903 psf-deg, +1.5 t). Judged from the final state: on the target orbit (README, re-planning:
+    the guard for headwinds above the design)."""
+    from runs.commands.replan import fly_pair, prepare
+    p = prepare(0.6, 1.35)
+    assert p["qa_ceiling"] == pytest.approx(2750.0 * PSF_DEG, rel=1e-12)     # vehicles/als/vehicle.toml [structure]
+    without, (res, s, fsw), _ = fly_pair(p, _cfg(latency_frames=1, qa_ceiling=p["qa_ceiling"]))
+    assert without.summary["reached_orbit"]
+    e = fsw.events[0]
+    assert e.accepted and e.state["measured_wind_scale"] == pytest.approx(1.35 / 0.6, rel=1e-6)
+    assert e.qalpha_new_Pa_rad == e.qalpha_old_Pa_rad and not e.pad_met
+    assert s["reached_orbit"] and abs(s["insertion"]["speed_error_m_s"]) < 0.3
+    assert s["on_orbit_mass_kg"] == pytest.approx(without.summary["on_orbit_mass_kg"], abs=1e-6)
+    # the guard's wind without the ceiling: the limit rises and the flight carries more than the open-loop one
+    _, (res1, s1, fsw1), _ = fly_pair(p, _cfg(latency_frames=1))
+    e1 = fsw1.events[0]
+    assert e1.qalpha_new_Pa_rad > e1.qalpha_old_Pa_rad
+    assert s1["reached_orbit"] and abs(s1["insertion"]["speed_error_m_s"]) < 0.3
+    assert s1["on_orbit_mass_kg"] > without.summary["on_orbit_mass_kg"] + 500.0
+    # the same flight with the guard off: the limit is lowered and the flight does not reach orbit
+    _, (res0, s0, fsw0), _ = fly_pair(p, _cfg(latency_frames=1, wind_guard=False, qa_ceiling=p["qa_ceiling"]))
+    e0 = fsw0.events[0]
+    assert e0.qalpha_new_Pa_rad < e0.qalpha_old_Pa_rad and math.isnan(e0.state.get("measured_wind_scale", np.nan))
+    assert not s0["reached_orbit"]
+
+
+def test_ceiling_bounds_the_search():
+    c = ReplanConfig(qa_min=2000.0 * PSF_DEG, qa_max=4000.0 * PSF_DEG, qa_ceiling=2750.0 * PSF_DEG)
+    assert c.bounds(2750.0 * PSF_DEG) == pytest.approx((2000.0 * PSF_DEG, 2750.0 * PSF_DEG))
+    assert c.bounds(3000.0 * PSF_DEG) == pytest.approx((2000.0 * PSF_DEG, 3000.0 * PSF_DEG))   # never below the current
+    assert ReplanConfig(qa_ceiling=1000.0 * PSF_DEG).bounds(900.0 * PSF_DEG) == pytest.approx((1000.0 * PSF_DEG,) * 2)
+    assert ReplanConfig().bounds(2750.0 * PSF_DEG) == (ReplanConfig().qa_min, ReplanConfig().qa_max)
+    with pytest.raises(InputError, match="qa_ceiling"):
+        ReplanConfig(qa_ceiling=0.0)

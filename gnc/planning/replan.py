@@ -22,6 +22,16 @@ the least limit that meets the requirement (so the limit rises when the predicte
 there is margin, provided the mass grows with the limit); if no limit meets it, the one with the largest predicted
 mass (best effort, recorded as ``pad_met = False``).
 
+Guard for headwinds above the design (``ReplanConfig.wind_guard``, ``qa_ceiling``). The wind knowledge is measured
+only below the current altitude; above it the prediction would fly the pre-launch profile. When the wind met so far
+is stronger than that profile (``measured_wind_scale``: the least-squares ratio of the two in the pitch plane, > 1),
+the prediction flies the pre-launch profile times that ratio above the current altitude (``extrapolated_wind``):
+in a headwind stronger than the design a lower limit makes the relief align the vehicle with an air-relative
+velocity that points below the flight path, the path flattens and PEG engages at a higher Q, which a prediction in
+the weaker pre-launch wind does not see (it then finds margin and lowers the limit). And no re-planned limit exceeds
+``qa_ceiling`` (the wiring: the structure's limit load), unless the current one does: a higher limit would plan the
+flight into the factor of safety the gusts need. README, re-planning, gives the numbers.
+
 The flight's phase-3 steering follows a stored acceleration-direction profile; the predictive simulation flies the
 angle-of-attack shape the profile was designed from (``steering`` parameters), with the same Q-alpha clip. Units SI;
 Q-alpha [Pa rad] (``flightsim.constants.PSF_DEG``).
@@ -41,6 +51,40 @@ from flightsim.errors import InputError, check_positive, check_range
 from flightsim.fsw import Commands, Measurements
 
 from .predictive import PlanarState, planar_state_from_inertial, profile_rows
+
+
+# ------------------------------------------------------------------------------------------------ wind guard
+def measured_wind_scale(known, prelaunch, alt_m: float, azimuth_rad: float, h_min_m: float = 500.0,
+                        n: int = 400) -> float:
+    """How strong the wind met so far is against the pre-launch profile: the least-squares ratio
+    ``s = int u_known u_pre dh / int u_pre^2 dh`` over ``[h_min_m, alt_m]`` of the wind components along the launch
+    azimuth (the pitch plane, where a headwind flattens the path), ``known`` the wind knowledge (measured below the
+    current altitude), ``prelaunch`` the profile the plan was designed in; uniform altitude samples, ``n`` of them.
+    NaN when the altitude is below ``h_min_m`` or the pre-launch profile has no pitch-plane wind there."""
+    if not alt_m > h_min_m:
+        return float("nan")
+    h = np.linspace(h_min_m, float(alt_m), int(n))
+    c, s = math.cos(azimuth_rad), math.sin(azimuth_rad)
+
+    def along(w):
+        v = np.asarray(w.velocity_ned(h), float).reshape(-1, 3)
+        return v[:, 0] * c + v[:, 1] * s
+    up, uk = along(prelaunch), along(known)
+    den = float(up @ up)
+    if not den > 1e-6 * h.size:          # below ~1 mm/s rms: no pre-launch wind to compare with
+        return float("nan")
+    return float(uk @ up) / den
+
+
+def extrapolated_wind(known, prelaunch, alt_m: float, scale: float):
+    """The wind knowledge below ``alt_m`` [m] and the pre-launch profile times ``scale`` above it (the measured
+    excess assumed to hold over the altitudes still ahead, with the pre-launch profile's shape)."""
+    from flightsim.wind import WindProfile
+    from gnc.navigation.wind_estimator import splice_profiles
+    t = prelaunch.table()
+    above = WindProfile(np.asarray(t.alt_m, float), scale * np.asarray(t.north_m_s, float),
+                        scale * np.asarray(t.east_m_s, float), name=f"pre-launch x {scale:.2f}")
+    return splice_profiles(known, above, alt_m, name=f"known to {alt_m / 1e3:.1f} km, pre-launch x {scale:.2f} above")
 
 
 # ------------------------------------------------------------------------------------------------ fuel pad
@@ -168,7 +212,13 @@ class ReplanConfig:
     the new limit; qa_min/qa_max: bounds of the search [Pa rad]; budget_s: wall-time budget of one re-plan
     (exceeded: the plan is rejected, the flight keeps its current one); max_evaluations: predictive runs per
     re-plan (deterministic budget); update_profile: also replace the stored acceleration-direction profile from
-    the request time on by the predicted one of the chosen limit."""
+    the request time on by the predicted one of the chosen limit; wind_guard: when the wind met so far is stronger
+    than the pre-launch profile the plan was designed in (``measured_wind_scale`` > 1), the prediction flies the
+    pre-launch profile times that ratio above the current altitude instead of the profile itself (README,
+    re-planning: the guard for headwinds above the design); qa_ceiling: no re-planned limit above this [Pa rad]
+    (None: qa_max), unless the current limit already is: the wiring passes the structure's limit load (vehicle file
+    ``[structure] qalpha_design_limit``), so that a re-plan never plans to fly into the factor of safety the gusts
+    need."""
 
     times_s: tuple = (60.0,)
     every_s: float = 0.0
@@ -181,6 +231,8 @@ class ReplanConfig:
     budget_s: float = 0.5
     max_evaluations: int = 40
     update_profile: bool = False
+    wind_guard: bool = True
+    qa_ceiling: float | None = None
 
     def __post_init__(self):
         if self.latency_frames < 0:
@@ -190,6 +242,14 @@ class ReplanConfig:
             raise InputError("replan.qa_min/qa_max", (self.qa_min, self.qa_max), "0 < qa_min <= qa_max")
         if not self.budget_s > 0:
             raise InputError("replan.budget_s", self.budget_s, "> 0 [s] (inf: no wall-time budget)")
+        if self.qa_ceiling is not None and not self.qa_ceiling > 0:
+            raise InputError("replan.qa_ceiling", self.qa_ceiling, "> 0 [Pa rad] (None: qa_max)")
+
+    def bounds(self, qa_current: float) -> tuple:
+        """The search's bounds [Pa rad] for a flight flying ``qa_current``: [qa_min, qa_max], the top lowered to
+        ``max(qa_ceiling, qa_current)`` (and the bottom with it when the ceiling is below qa_min)."""
+        hi = self.qa_max if self.qa_ceiling is None else min(self.qa_max, max(self.qa_ceiling, float(qa_current)))
+        return min(self.qa_min, hi), hi
 
 
 @dataclass
@@ -217,24 +277,40 @@ class Replanner:
     ``SteeringShape``; fuel_pad: ``FuelPad``; config: ``ReplanConfig``.
     """
 
-    def __init__(self, model, steering: SteeringShape, fuel_pad: FuelPad, config: ReplanConfig):
+    def __init__(self, model, steering: SteeringShape, fuel_pad: FuelPad, config: ReplanConfig, prelaunch=None):
         self.model = model
         self.steering = steering
         self.fuel_pad = fuel_pad
         self.config = config
+        self.prelaunch = model.wind if prelaunch is None else prelaunch
+        self.last_wind_scale = float("nan")
+
+    def guarded_wind(self, state: PlanarState, wind):
+        """The wind the prediction flies (``ReplanConfig.wind_guard``): ``wind`` (the knowledge: measured below the
+        current altitude, pre-launch above), or, when the wind met so far is stronger than the pre-launch profile
+        (ratio ``s = measured_wind_scale(...) > 1``), the knowledge below and the pre-launch profile times ``s``
+        above. Sets ``last_wind_scale`` (s; NaN when not measurable)."""
+        s = float("nan")
+        if self.config.wind_guard and self.prelaunch is not None:
+            s = measured_wind_scale(wind, self.prelaunch, state.alt_m, self.model.site.azimuth_rad)
+        self.last_wind_scale = s
+        if math.isfinite(s) and s > 1.0:
+            return extrapolated_wind(wind, self.prelaunch, state.alt_m, s)
+        return wind
 
     def replan(self, state: PlanarState, wind, qa_current: float):
         """Returns (SearchResult, predicted mass of the current limit [kg], recorded trajectory of the chosen
         limit or None). Raises on failure."""
         c = self.config
-        m = self.model.with_wind(wind)
+        m = self.model.with_wind(self.guarded_wind(state, wind))
         req = self.fuel_pad.required_kg(state.t_s)
 
         def predict(qa):
             r = m.run(self.steering.rows(qa), state)
             return r.on_orbit_mass_kg, r.status
 
-        res = search_qalpha_limit(predict, req, c.qa_min, c.qa_max, n_grid=c.n_grid, n_refine=c.n_refine,
+        lo, hi = c.bounds(qa_current)
+        res = search_qalpha_limit(predict, req, lo, hi, n_grid=c.n_grid, n_refine=c.n_refine,
                                   max_evaluations=c.max_evaluations - 1)
         cur = m.run(self.steering.rows([qa_current]), state, record=c.update_profile)
         traj = None
@@ -384,6 +460,7 @@ class ReplanningFlightSoftware:
                 raise RuntimeError("injected optimizer failure")
             res, m_cur, traj = self.replanner.replan(st, wind, qa_old)
             err = None
+            sd["measured_wind_scale"] = self.replanner.last_wind_scale
         except Exception as e:           # recorded; the flight keeps its plan
             res, m_cur, traj, err = None, None, None, f"{type(e).__name__}: {e}"
         wall = self.clock() - t0

@@ -126,10 +126,8 @@ def main(args) -> int:
         print(f"  on-orbit mass {s['on_orbit_mass_kg']:,.0f} kg ({s['on_orbit_mass_slug']:,.0f} slug)")
     r = s.get("performance_reserve") or {}
     if r.get("payload_kg") is not None:
-        print(f"  payload flown {r['payload_kg']:,.0f} kg: the vehicle file's {r['payload_file_kg']:,.0f} kg less the "
-              f"flight performance reserve's {r['payload_offload_kg']:,.0f} kg (sized for P = "
-              f"{r['success_probability'] if r['success_probability'] is not None else '-'})")
-    else:       # no on-orbit mass and no insertion errors exist for a flight that did not reach orbit
+        print("  " + reserve_line(r))
+    if not s["reached_orbit"]:  # no on-orbit mass and no insertion errors exist for a flight that did not reach orbit
         print(f"  DID NOT REACH ORBIT: {s['failure']}; on-orbit mass and insertion errors: none "
               f"(final mass {s['final_mass_kg']:,.0f} kg)")
     if ins and s["reached_orbit"]:
@@ -144,3 +142,18 @@ def main(args) -> int:
     print(f"  wall time {s['wall_time_s']:.2f} s (flight {s['flight_wall_time_s']:.2f} s); wrote {out}/summary.json, "
           f"trajectory.csv and PNG plots")
     return 0 if s["reached_orbit"] else 1
+
+
+def reserve_line(r: dict) -> str:
+    """The summary's line on the payload flown and the flight performance reserve (``performance_reserve`` of
+    summary.json): the payload flown, the offload, and where it comes from: the mission file's
+    ``[performance_reserve]`` (whose comment states how the value was obtained; the A.L.S. file's is the fixed point
+    of ``flightsim montecarlo --size-reserve`` on the default study)."""
+    p = r.get("success_probability")
+    src = (f"the mission file's [performance_reserve] payload_offload for P(no depletion) = {p:g}; its comment "
+           f"says how it was sized" if p is not None and math.isfinite(p) else "no reserve stated by the mission")
+    if r["payload_offload_kg"] > 0.0:
+        return (f"payload flown {r['payload_kg']:,.0f} kg: the vehicle file's {r['payload_file_kg']:,.0f} kg less the "
+                f"flight performance reserve's {r['payload_offload_kg']:,.0f} kg ({src})")
+    return (f"payload flown {r['payload_kg']:,.0f} kg: the vehicle file's, no payload offloaded for a flight "
+            f"performance reserve ({src}); the propellant left at cutoff is the margin")

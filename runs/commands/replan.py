@@ -43,6 +43,13 @@ def add_arguments(p):
                    help="bucket shape [deg] of the stored profile (default: the mission file's [guidance] "
                         "kick_theta_f, alpha_1, alpha_2)")
     p.add_argument("--budget", type=float, default=0.5, help="wall-time budget of one re-plan [s]")
+    p.add_argument("--qalpha-ceiling", type=float, default=None,
+                   help="no re-planned limit above this [psf-deg] (default: the structure's limit load, the vehicle "
+                        "file's [structure] qalpha_design_limit, 2,750 for the A.L.S.; a value >= --qalpha-max: none)")
+    p.add_argument("--no-wind-guard", action="store_true",
+                   help="predict the pre-launch profile above the current altitude even when the wind met so far is "
+                        "stronger than it (default: that profile times the measured ratio; gnc.planning.replan "
+                        "ReplanConfig.wind_guard)")
     p.add_argument("--out", default="out/replan", help="output directory")
 
 
@@ -52,7 +59,7 @@ def prepare(design_wind_scale=0.6, flight_wind_scale=1.0, pad_fraction=0.0015, b
     shape the stored profile is designed from (None: the mission file's, ``runs.wiring.ascent.default_shape``); vehicle,
     mission: names or paths (``runs.wiring.ascent.AscentSetup``); step_law: fly and predict the flight software's
     former step law (``gnc.guidance.atmospheric.STEP_LAW``; default: its default law, the tracking set). Returns a
-    dict."""
+    dict (``qa_ceiling``: the structure's limit load [Pa rad], ``runs.wiring.replan.structure_limit_Pa_rad``)."""
     from runs.wiring.ascent import AscentSetup, build, design_profile
     kw = {} if shape_deg is None else dict(zip(("theta_f_deg", "alpha1_deg", "alpha2_deg"), map(float, shape_deg)))
     if step_law:
@@ -64,7 +71,9 @@ def prepare(design_wind_scale=0.6, flight_wind_scale=1.0, pad_fraction=0.0015, b
     prof, _ = design_profile(b, setup)
     setup.accel_profile = prof
     model, steering, pad, h_calm = replan_parts(b, pad_fraction, baseline_kg, tracking=not step_law)
-    return dict(setup=setup, b=b, profile=prof, model=model, steering=steering, pad=pad, h_calm_m=h_calm)
+    from runs.wiring.replan import structure_limit_Pa_rad
+    return dict(setup=setup, b=b, profile=prof, model=model, steering=steering, pad=pad, h_calm_m=h_calm,
+                qa_ceiling=structure_limit_Pa_rad(vehicle))
 
 
 def fly_pair(prep, config, wind_source="radar", fail=None):
@@ -101,6 +110,7 @@ def event_rows(fsw):
                     "predicted_mass_current_plan_kg": e.predicted_mass_current_plan_kg,
                     "required_mass_kg": e.required_mass_kg, "pad_met_predicted": e.pad_met,
                     "evaluations": e.evaluations, "wall_time_s": e.wall_time_s, "wind_source": e.wind_source,
+                    "measured_wind_scale": e.state.get("measured_wind_scale"),
                     "navigated_state": e.state})
     return out
 
@@ -120,6 +130,7 @@ def check_arguments(args) -> None:
     C.number(args, "qalpha_max", 0.0, 1e5, lo_open=True, unit="psf-deg")
     if args.qalpha_max <= args.qalpha_min:
         raise InputError("--qalpha-max", args.qalpha_max, f"> --qalpha-min = {args.qalpha_min:g} psf-deg")
+    C.number(args, "qalpha_ceiling", 0.0, 1e5, lo_open=True, unit="psf-deg")
     C.number(args, "pad_fraction", 0.0, 0.5)
     C.number(args, "baseline_kg", 0.0, 1e8, lo_open=True, unit="kg")
     if args.design_shape is not None:
@@ -141,7 +152,10 @@ def main(args) -> int:
     pad = prep["pad"]
     cfg = ReplanConfig(times_s=tuple(args.times), every_s=args.every, latency_frames=args.latency_frames,
                        qa_min=args.qalpha_min * PSF_DEG, qa_max=args.qalpha_max * PSF_DEG,
-                       budget_s=args.budget, update_profile=args.update_profile)
+                       budget_s=args.budget, update_profile=args.update_profile,
+                       wind_guard=not getattr(args, "no_wind_guard", False),
+                       qa_ceiling=prep["qa_ceiling"] if getattr(args, "qalpha_ceiling", None) is None
+                       else args.qalpha_ceiling * PSF_DEG)
     # compile the predictive kernel outside the timed re-plan
     prep["model"].run(prep["steering"].rows([prep["b"].qa_lim]))
     print(f"replan: design wind x{args.design_wind_scale:g}, flight wind x{args.flight_wind_scale:g}, "
@@ -183,6 +197,8 @@ def main(args) -> int:
                             "h_winds_vanish_m": prep["h_calm_m"], "m_design_6dof_kg": m6_design,
                             "m_baseline_6dof_kg": base6},
                "qalpha_limit_design_psf_deg": prep["b"].qa_lim / PSF_DEG,
+               "qalpha_ceiling_psf_deg": None if cfg.qa_ceiling is None else cfg.qa_ceiling / PSF_DEG,
+               "wind_guard": cfg.wind_guard,
                "without_replan": part(s0, without.result), "with_replan": part(s_with, res), "replan_events": ev,
                "payload_kg": s0["payload_kg"], "performance_reserve": s0["performance_reserve"],
                "note": "fuel_pad_met of a flight: reached orbit and its 6DOF on-orbit mass >= m_baseline_6dof_kg "
@@ -199,7 +215,9 @@ def main(args) -> int:
         print(f"  t {e['time_s']:.1f} s: {e['reason']}; Q-alpha {e['qalpha_old_psf_deg']:.0f} -> "
               f"{e['new_qalpha_limit_psf_deg'] if e['new_qalpha_limit_psf_deg'] is None else round(e['new_qalpha_limit_psf_deg'])}"
               f" psf-deg, predicted {e['predicted_mass_kg']} kg (current plan {e['predicted_mass_current_plan_kg']}),"
-              f" required {e['required_mass_kg']:.0f} kg, {e['wall_time_s'] * 1e3:.0f} ms")
+              f" required {e['required_mass_kg']:.0f} kg, {e['wall_time_s'] * 1e3:.0f} ms; wind met "
+              f"{e['measured_wind_scale'] if e['measured_wind_scale'] is None else round(e['measured_wind_scale'], 3)}"
+              f" x the pre-launch profile")
     for k in ("without_replan", "with_replan"):
         p = summary[k]
         print(f"  {k}: {p['status']}, {p['final_mass_kg']:.0f} kg final mass (on orbit: {p['reached_orbit']}), max Q-alpha {p['max_qalpha_psf_deg']:.0f} psf-deg, "

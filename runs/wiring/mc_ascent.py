@@ -283,6 +283,7 @@ class _Replanning:
         self.rp_req = np.full(n, np.nan)
         self.rp_pad = np.full(n, np.nan)
         self.rp_cur = np.full(n, np.nan)
+        self.rp_ws = np.full(n, np.nan)
 
     def step(self, t, meas):
         cmd = self.inner.step(t, meas)
@@ -324,6 +325,7 @@ class _Replanning:
         self.rp_qa[j], self.rp_mass[j], self.rp_req[j] = res.qalpha_limit_Pa_rad, res.predicted_mass_kg, \
             res.required_mass_kg
         self.rp_pad[j], self.rp_cur[j] = float(res.pad_met), m_cur
+        self.rp_ws[j] = self.replanner.last_wind_scale
         if self.latency == 0:
             atm.set_run_qalpha_limit(j, res.qalpha_limit_Pa_rad)
         else:
@@ -333,7 +335,7 @@ class _Replanning:
         return self.inner.telemetry()
 
 
-REPLAN_STATE = ("rp_qa", "rp_mass", "rp_req", "rp_pad", "rp_cur")
+REPLAN_STATE = ("rp_qa", "rp_mass", "rp_req", "rp_pad", "rp_cur", "rp_ws")
 
 RELIEF_LAWS = ("thesis", "bounded", "sideslip", "bounded+sideslip")
 """Load-relief laws a study can fly (``gnc.guidance.atmospheric``): the thesis' pitch relief, the bounded relief
@@ -467,7 +469,9 @@ class AscentMC:
                 from gnc.planning.replan import ReplanConfig, Replanner
                 from runs.wiring.replan import replan_parts
                 model, steering, pad, _ = replan_parts(b, self.pad_fraction, tracking=not self.step_law)
-                cfg = ReplanConfig(times_s=tuple(self.replan_times_s), budget_s=math.inf)
+                # the guard of gnc.planning.replan: the wind met (default) and the structure's limit load as ceiling
+                cfg = ReplanConfig(times_s=tuple(self.replan_times_s), budget_s=math.inf,
+                                   qa_ceiling=crit.qalpha_design_Pa_rad)
                 fsw = _Replanning(fsw, Replanner(model, steering, pad, cfg), b.w_design, b.vehicle, b.site, b.earth,
                                   self.replan_times_s, cfg.latency_frames)
             from flightsim.sim import Simulation
@@ -686,6 +690,7 @@ class AscentMC:
             m["replan_qalpha_psf_deg"] = float(fsw.rp_qa[j]) / PSF_DEG
             m["replan_predicted_mass_kg"] = float(fsw.rp_mass[j])
             m["replan_predicted_mass_current_plan_kg"] = float(fsw.rp_cur[j])
+            m["replan_measured_wind_scale"] = float(fsw.rp_ws[j])    # NaN: not measurable (wind guard)
             m["replan_required_mass_kg"] = float(fsw.rp_req[j])
             m["replan_pad_met_predicted"] = float(fsw.rp_pad[j])
         sep = [e["t"] for e in res.events_of(j) if e["name"] == "jettison"]

@@ -34,3 +34,21 @@ def replan_parts(b, pad_fraction=0.0015, baseline_kg=None, tracking=True):
     t_winds = float(np.interp(h_calm, h["alt_m"][h["phase"] >= 2], h["t_s"][h["phase"] >= 2]))
     base = m_design * (1.0 - pad_fraction) if baseline_kg is None else float(baseline_kg)
     return model, steering, FuelPad(m_design, base, t_winds), h_calm
+
+
+def structure_limit_Pa_rad(vehicle="als"):
+    """The structure's limit load as a Q-alpha [Pa rad]: the vehicle file's ``[structure] qalpha_design_limit`` (the
+    A.L.S.: 2,750 psf-deg, under a 1.4 factor of safety to the 3,850 psf-deg capability); None when the file states
+    none. vehicle: a name or path (``vehicles.loader``). The ceiling of the re-planned limit (``ReplanConfig.
+    qa_ceiling``): a re-plan does not plan a flight into the factor of safety the gusts need."""
+    import tomllib
+
+    from vehicles.loader import _resolve
+    from vehicles.units import Fields
+    f = _resolve(vehicle, "vehicle.toml")
+    with open(f, "rb") as fh:
+        st = tomllib.load(fh).get("structure", {})
+    if "qalpha_design_limit" not in st:
+        return None
+    return Fields(st, f"{f}: structure").q("qalpha_design_limit", "q_alpha", lo=0.0, lo_open=True)
+
