@@ -171,8 +171,10 @@ def _cfg(**kw):
 
 @pytest.fixture(scope="module")
 def pair(prep):
+    # the story was found before the guard for headwinds above the design (flown in 1.0 x against a 0.6 x design
+    # it would keep the limit: no lowering in a wind stronger than the pre-launch one)
     from runs.commands.replan import fly_pair
-    return fly_pair(prep, _cfg())
+    return fly_pair(prep, _cfg(wind_guard=False))
 
 
 def test_thesis_story_with_this_vehicle(prep, pair):
@@ -203,7 +205,7 @@ def test_thesis_story_with_this_vehicle(prep, pair):
 
 def test_replan_deterministic(prep, pair):
     from runs.commands.replan import fly_pair
-    _, (res2, s2, fsw2), _ = fly_pair(prep, _cfg())
+    _, (res2, s2, fsw2), _ = fly_pair(prep, _cfg(wind_guard=False))
     _, (res1, s1, fsw1), _ = pair
     assert s2["on_orbit_mass_kg"] == s1["on_orbit_mass_kg"]
     assert fsw2.events[0].qalpha_new_Pa_rad == fsw1.events[0].qalpha_new_Pa_rad
@@ -213,7 +215,7 @@ def test_replan_deterministic(prep, pair):
 
 def test_failing_optimizer_keeps_plan(prep, pair):
     from runs.commands.replan import fly_pair
-    without, (res, s, fsw), _ = fly_pair(prep, _cfg(), fail=lambda t: True)
+    without, (res, s, fsw), _ = fly_pair(prep, _cfg(wind_guard=False), fail=lambda t: True)
     assert len(fsw.events) == 1 and not fsw.events[0].accepted and "failed" in fsw.events[0].reason
     assert fsw.qalpha_limit() == fsw.qa_initial
     # nothing changed: the flight is the open-loop flight, bit for bit

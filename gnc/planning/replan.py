@@ -28,7 +28,9 @@ is stronger than that profile (``measured_wind_scale``: the least-squares ratio 
 the prediction flies the pre-launch profile times that ratio above the current altitude (``extrapolated_wind``):
 in a headwind stronger than the design a lower limit makes the relief align the vehicle with an air-relative
 velocity that points below the flight path, the path flattens and PEG engages at a higher Q, which a prediction in
-the weaker pre-launch wind does not see (it then finds margin and lowers the limit). And no re-planned limit exceeds
+the weaker pre-launch wind does not see (it then finds margin and lowers the limit); in such a wind the limit is
+not lowered below the current one either (the model's error grows as the limit falls there). And no re-planned
+limit exceeds
 ``qa_ceiling`` (the wiring: the structure's limit load), unless the current one does: a higher limit would plan the
 flight into the factor of safety the gusts need. README, re-planning, gives the numbers.
 
@@ -214,7 +216,8 @@ class ReplanConfig:
     re-plan (deterministic budget); update_profile: also replace the stored acceleration-direction profile from
     the request time on by the predicted one of the chosen limit; wind_guard: when the wind met so far is stronger
     than the pre-launch profile the plan was designed in (``measured_wind_scale`` > 1), the prediction flies the
-    pre-launch profile times that ratio above the current altitude instead of the profile itself (README,
+    pre-launch profile times that ratio above the current altitude instead of the profile itself, and the limit is
+    not lowered below the current one (README,
     re-planning: the guard for headwinds above the design); qa_ceiling: no re-planned limit above this [Pa rad]
     (None: qa_max), unless the current limit already is: the wiring passes the structure's limit load (vehicle file
     ``[structure] qalpha_design_limit``), so that a re-plan never plans to fly into the factor of safety the gusts
@@ -310,6 +313,10 @@ class Replanner:
             return r.on_orbit_mass_kg, r.status
 
         lo, hi = c.bounds(qa_current)
+        if math.isfinite(self.last_wind_scale) and self.last_wind_scale > 1.0:
+            # the guard: in a headwind stronger than the design the limit is not lowered (the relief's flattening,
+            # which a lower limit feeds, is where the model's error grows; README, re-planning)
+            lo = max(lo, min(float(qa_current), hi))
         res = search_qalpha_limit(predict, req, lo, hi, n_grid=c.n_grid, n_refine=c.n_refine,
                                   max_evaluations=c.max_evaluations - 1)
         cur = m.run(self.steering.rows([qa_current]), state, record=c.update_profile)
