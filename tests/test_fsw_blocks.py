@@ -223,6 +223,47 @@ def test_estimator_block_steady_state_and_rate():
     assert est.acc_pitch == pytest.approx(45 * DEG, abs=1e-12)       # elevation of (1, 0, -1) NED
 
 
+def test_rate_estimate_is_unbiased_with_the_aerodynamic_rate_damping(model):
+    """Truth: a steady pitch rate w = -0.35 deg/s (the A.L.S. gravity turn at 20-30 s) with the thrust moment
+    balancing the aerodynamic rate damping of the vehicle file, ``q S c^2 Cmq w / (2V)`` (flightsim.kernel's
+    src_aero; 5.76e5 N m at rho 0.6 kg/m^3, 150 m/s, Cmq -4 on the 89.3 m length): the angular acceleration is zero. The onboard block
+    hands the damping of its configuration (``k_damp``, ``M = k_damp rho V w``) to the estimator, whose predicted
+    acceleration then is zero too: w_hat -> w (bound 1e-9 rad/s, the filter's steady state to rounding). Without
+    the damping (k_damp 0, the former estimator) the prediction is the unbalanced thrust moment, and the estimate
+    is off by tau M_d / J (tau 0.4 s: 3.8e-4 rad/s = 0.022 deg/s, checked to 1 %)."""
+    tab = pack_onboard(model)
+    po = onboard_params(model, True).view(np.recarray)[0]
+    s_onb = MSG.record(ONB_STATE)
+    onb = MSG.record(MSG.ONBOARD)
+    A_ = model.n_act
+    onboard(po, s_onb, tab, 25.0, True, 0.1, 6000.0, np.zeros((A_, 2)), np.zeros((A_, 2)),
+            np.ones(model.n_groups, bool), onb, np.zeros(3))
+    ac = load_vehicle("als").aero_configs[onb.cfg]
+    assert onb.k_damp[1] == pytest.approx(0.25 * ac.S_ref_m2 * ac.c_ref_m ** 2 * ac.Cmq, rel=1e-12)
+    c_rate, c_alpha = F.design_rate_filter(), F.design_alpha_filter()
+    p = F.estimator_params(c_rate, c_alpha, F.design_lowpass(), F.design_lowpass(0.5), 0.0).view(np.recarray)[0]
+    rho, V, w, J = 0.6, 150.0, -0.35 * DEG, 6.0e8
+    M_d = 0.5 * rho * V ** 2 * ac.S_ref_m2 * ac.c_ref_m ** 2 * ac.Cmq * w / (2.0 * V)     # the truth's damping
+    out = {}
+    for case, kd in (("with damping", onb.k_damp[1]), ("without", 0.0)):
+        s = MSG.record(F.EST_STATE)
+        nav, air, est = (MSG.record(d) for d in (MSG.NAV, MSG.AIR, MSG.EST))
+        o = MSG.record(MSG.ONBOARD)
+        o.J[:] = J
+        o.rho = rho
+        o.k_damp[1] = kd
+        o.M_thr[1] = -M_d                       # thrust moment + damping = 0: a steady rate
+        nav.v_N[:] = (0.0, 0.0, -V)
+        nav.dphi_B[:] = (0.0, w * 0.1, 0.0)
+        nav.dv_N[:] = (0.0, 0.0, -1.0)
+        for _ in range(300):
+            F.estimate(p, s, False, 0.1, False, 0.0, nav, o, air, 0.0, est)
+        out[case] = est.w_hat[1]
+    assert abs(M_d) == pytest.approx(5.76e5, rel=0.01)
+    assert abs(out["with damping"] - w) < 1e-9
+    assert out["without"] - w == pytest.approx(c_rate.tau * (-M_d) / J, rel=0.01)
+
+
 def test_control_block_zero_error_on_the_commanded_attitude(model):
     """Attitude mode: at the commanded attitude (azimuth, theta_cmd + eps_T, roll 0) the roll and yaw errors
     vanish; phase-4 mode: with u_I along the trimmed thrust axis the three errors vanish."""

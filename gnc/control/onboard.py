@@ -101,6 +101,10 @@ class OnboardModel:
     Actuators (gimbals; ``flightsim.vehicle.EngineGroup.mounts_m``): act_group (A,) the group of each, act_pos
     (A,3) its mount point [m] (None: one per group at the group's thrust point). Each has its group's cant,
     limit and actuator, and an equal share of the group's thrust.
+
+    damp (C,3): per aerodynamic configuration the rate-damping moment per unit body rate and unit ``rho V``,
+    ``S b^2 Clp / 4, S c^2 Cmq / 4, S b^2 Cnr / 4`` [m^4] (``M_k = damp[c, k] rho V w_k``, the truth's
+    ``q S c^2 Cmq w / (2 V)``); None: no damping modelled.
     """
 
     t_tab: np.ndarray
@@ -127,6 +131,7 @@ class OnboardModel:
     sep_groups_on: np.ndarray | None = None
     act_group: np.ndarray | None = None
     act_pos: np.ndarray | None = None
+    damp: np.ndarray | None = None
 
     @classmethod
     def from_vehicle(cls, vehicle: VehicleModel, atmosphere=None, t_max_s: float = 700.0, dt_tab: float = 0.5,
@@ -159,7 +164,9 @@ class OnboardModel:
                    np.stack([p, rho, a_s], axis=1), np.array([g.actuator_tau_s for g in grs], float),
                    np.array([g.actuator_rate_rad_s for g in grs], float), mass_att, cfg_att, mass_sep, cfg_sep,
                    t_sep, np.array([g.element not in first_set for g in grs], bool), vehicle.actuator_group,
-                   np.concatenate([g.actuator_positions_m for g in grs], axis=0))
+                   np.concatenate([g.actuator_positions_m for g in grs], axis=0),
+                   np.array([[0.25 * c.S_ref_m2 * c.b_ref_m ** 2 * c.Clp, 0.25 * c.S_ref_m2 * c.c_ref_m ** 2 * c.Cmq,
+                              0.25 * c.S_ref_m2 * c.b_ref_m ** 2 * c.Cnr] for c in vehicle.aero_configs], float))
 
     def frame_average_weight(self, dt: float) -> np.ndarray:
         """(G,) weight w with ``mean(delta over a frame) = delta_end + w (delta_start - delta_end)`` for the
@@ -241,13 +248,13 @@ JIT = dict(cache=True, nogil=True, fastmath=False)
 # ----------------------------------------------------------------------------------------------------------------
 OnboardTables = namedtuple("OnboardTables",
                            "mass cfg groups thr atm a_mach a_alpha a_CN a_xcp a_n a_S mass_att cfg_att mass_sep cfg_sep "
-                           "acts act_g")
+                           "acts act_g a_damp")
 """Packed onboard model (``pack_onboard``): mass (K,8) ``M_COLS``; cfg (K,) int; groups (G,8) [x, y, z, cant_p,
 cant_y, limit, actuator tau, actuator rate]; thr (G,2) [Tvac, Aexit]; atm (H,3) [p, rho, a]; per aerodynamic
 configuration c: a_mach (C,nM), a_alpha (C,nA), a_CN and a_xcp (C,nM,nA) (padded), a_n (C,2) [nM, nA], a_S (C,);
 mass_att/cfg_att, mass_sep/cfg_sep: the schedule before / after the detected separation (``OnboardModel``);
 acts (A,9) per actuator [mount x, y, z, cant_p, cant_y, limit, tau, rate, share of the group's thrust], act_g (A,)
-its group."""
+its group; a_damp (C,3) the rate damping per configuration (``OnboardModel.damp``; zeros if None)."""
 
 ONB_PARAMS = np.dtype([("dt_tab", "f8"), ("h_top", "f8"), ("dh", "f8"), ("n_groups", "i8"), ("thrust_ref", "b1"),
                        ("sep_t_nom", "f8"), ("sep_arm_s", "f8"), ("sep_ratio", "f8"), ("sep_n", "i8"),
@@ -300,7 +307,8 @@ def pack_onboard(md: "OnboardModel") -> OnboardTables:
                          np.column_stack([md.Tvac, md.Aexit]), np.ascontiguousarray(md.atm, float), am, aa, acn, ax,
                          an, aS, np.ascontiguousarray(ma, float), np.asarray(ca).astype(np.int64),
                          np.ascontiguousarray(ms, float), np.asarray(cs).astype(np.int64),
-                         np.ascontiguousarray(acts, float), np.ascontiguousarray(ag, np.int64))
+                         np.ascontiguousarray(acts, float), np.ascontiguousarray(ag, np.int64),
+                         np.ascontiguousarray(np.zeros((C, 3)) if md.damp is None else md.damp, float))
 
 
 def separation_drop_ratio(md: "OnboardModel") -> float:
@@ -584,6 +592,7 @@ def onboard(p, s, tab, ts, first, dt, alt, delta_meas, delta_cmd_prev, engine_on
         it = mass_row_s(tab.mass_att, p.dt_tab, ts, row)
         cfg = tab.cfg_att[it]
     onb.cfg = cfg
+    onb.k_damp[0], onb.k_damp[1], onb.k_damp[2] = tab.a_damp[cfg, 0], tab.a_damp[cfg, 1], tab.a_damp[cfg, 2]
     onb.m = row[0]
     cgx, cgy, cgz = row[1], row[2], row[3]
     onb.cg[0], onb.cg[1], onb.cg[2] = cgx, cgy, cgz

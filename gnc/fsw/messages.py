@@ -50,6 +50,7 @@ ONBOARD = _dt([
     ("sep_event", "b1"),                                      # detected in this frame
     ("Jxz", "f8"),                                            # scheduled product of inertia J_xz [kg m^2]
     ("trim_ok", "b1"), ("trim_d", "f8"), ("trim_b", "f8"),    # pitch_trim_s of these lines, set: (delta, b_y)
+    ("k_damp", "f8", (3,)),                                   # rate damping: M_k = k_damp[k] rho V w_k [N m]
 ])
 """Onboard model at the navigated state (block ``onboard``). trim_ok, trim_d, trim_b: the trim of this frame's
 thrust lines (``gnc.control.attitude.pitch_trim_s`` of thrust, dx, dz, cant, n_act), which the control block reads

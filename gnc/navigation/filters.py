@@ -601,9 +601,13 @@ def estimate(p, s, first, dt, accel_ref, pe, nav, onb, air, xcp, est):
         wp0 = wp1 = wp2 = 0.0
     else:
         wd0, wd1, wd2 = nav.dphi_B[0] / dt, nav.dphi_B[1] / dt, nav.dphi_B[2] / dt
-        wp0 = (onb.M_thr[0] + Max) / onb.J[0]
-        wp1 = (onb.M_thr[1] + May) / onb.J[1]
-        wp2 = (onb.M_thr[2] + Maz) / onb.J[2]
+        # the rate damping of the onboard aerodynamic model (Clp, Cmq, Cnr) at the estimated rate: a pure moment,
+        # which the sensed force does not show (on the A.L.S. pitch axis 0.6-2.5e6 N m at 20-60 s; left out, the
+        # estimate ran tau x its acceleration, 0.025-0.05 deg/s, below the true rate)
+        rv = onb.rho * math.sqrt(2.0 * q_hat / onb.rho) if onb.rho > 0.0 else 0.0
+        wp0 = (onb.M_thr[0] + Max + onb.k_damp[0] * rv * s.x_rate[0]) / onb.J[0]
+        wp1 = (onb.M_thr[1] + May + onb.k_damp[1] * rv * s.x_rate[1]) / onb.J[1]
+        wp2 = (onb.M_thr[2] + Maz + onb.k_damp[2] * rv * s.x_rate[2]) / onb.J[2]
     s.x_rate[0] = rate_filter_s(p.r_a, p.r_b1, p.r_b2, s.x_rate[0], wd0, wp0)
     s.x_rate[1] = rate_filter_s(p.r_a, p.r_b1, p.r_b2, s.x_rate[1], wd1, wp1)
     s.x_rate[2] = rate_filter_s(p.r_a, p.r_b1, p.r_b2, s.x_rate[2], wd2, wp2)
