@@ -190,6 +190,8 @@ class AscentFlightSoftware:
         self.nav = Navigator(self.site, self.earth)
         self.az = self.site.azimuth_rad
         self.tables = pack_onboard(self.model)
+        if not self.guidance.rate_damping_model:        # the former law's rate estimator (no aerodynamic damping)
+            self.tables = self.tables._replace(a_damp=np.zeros_like(self.tables.a_damp))
         self._P = FK.FswParams(self.nav.params,
                                onboard_params(self.model, self.attitude_reference == "thrust"),
                                air_params(e.q_min_airdata_pa, e.staging_hold_s),

@@ -668,8 +668,11 @@ class AtmosphericGuidanceConfig:
     the sensed specific force, and at 0.1 s the IMU's 0.005 m/s-per-frame velocity noise doubled the commanded
     gimbal rate RMS, 2.18 x the ideal IMU's against 1.27 x without the trim, tests/test_imu_noise_robustness.py;
     0.5 s: 1.47 x for 15 kg of the nominal on-orbit mass, 1.0 s: 1.37 x for 34 kg; the integrator removes the
-    lag's constant residual tau dM/dt on a moment ramp). These defaults are the tracking set ``TRACKING``;
-    ``STEP_LAW`` gives the former law.
+    lag's constant residual tau dM/dt on a moment ramp). rate_damping_model: the body-rate estimator's predicted
+    angular acceleration includes the onboard model's aerodynamic rate damping (``gnc.navigation.filters.estimate``,
+    ``OnboardModel.damp``; default True since session 9; without it the estimate ran 0.025-0.05 deg/s below the
+    true pitch rate at 20-60 s on the A.L.S.). These defaults are the tracking set ``TRACKING``; ``STEP_LAW`` gives
+    the former law.
     """
 
     h_rise_m: float = 400.0 * K.FT
@@ -703,6 +706,7 @@ class AtmosphericGuidanceConfig:
     tracking_ff: bool = True
     aero_moment_ff: float = 1.0
     aero_moment_ff_tau_s: float = 0.5
+    rate_damping_model: bool = True
 
     def __post_init__(self):
         check_range("guidance.h_rise_m", self.h_rise_m, 0.0, 5000.0)
@@ -739,7 +743,8 @@ class AtmosphericGuidanceConfig:
                              "(e1, e2) [rad] with 0 < e1 <= e2, both finite (bounded relief) or both inf (unbounded)")
 
 
-TRACKING = dict(kick_blend_s=4.0, sep_blend_s=10.0, tracking_ff=True, aero_moment_ff=1.0, aero_moment_ff_tau_s=0.5)
+TRACKING = dict(kick_blend_s=4.0, sep_blend_s=10.0, tracking_ff=True, aero_moment_ff=1.0, aero_moment_ff_tau_s=0.5,
+                rate_damping_model=True)
 """The tracking set of the flight software (issue 20), the DEFAULT of ``AtmosphericGuidanceConfig`` since session 8:
 the blended kick end (4 s) and separation-cap entry (10 s), shared with the predictive model (which reads them from
 ``AtmosphericGuidanceConfig``'s defaults, one source), the acceleration, wind-angle and alpha-lag feed-forwards and
@@ -747,10 +752,11 @@ the aerodynamic-moment trim. Measured on ``flightsim design --wind-scale 0.6 --q
 trajectory design): the 6DOF flying the design within 0.55 % of the prediction, against 1.12 % with ``STEP_LAW``.
 The mission's default shape is designed with it (vehicles/als/mission.toml [guidance])."""
 
-STEP_LAW = dict(kick_blend_s=0.0, sep_blend_s=0.0, tracking_ff=False, aero_moment_ff=0.0)
+STEP_LAW = dict(kick_blend_s=0.0, sep_blend_s=0.0, tracking_ff=False, aero_moment_ff=0.0, rate_damping_model=False)
 """The former law (the default before session 8), kept as an option (``flightsim design --step-law``,
 ``guidance_overrides=STEP_LAW``): the kick end and the separation cap entered as steps, no feed-forward of the
-commanded acceleration, the wind angle's rate or the alpha filter's lag, the trim nulling the thrust moment only.
+commanded acceleration, the wind angle's rate or the alpha filter's lag, the trim nulling the thrust moment only,
+the rate estimator without the aerodynamic damping (the stories found with this law fly as they were found).
 The mission's default shape was not designed for it: with it that shape is off its optimum."""
 
 
