@@ -315,5 +315,8 @@ def test_ceiling_bounds_the_search():
     assert c.bounds(3000.0 * PSF_DEG) == pytest.approx((2000.0 * PSF_DEG, 3000.0 * PSF_DEG))   # never below the current
     assert ReplanConfig(qa_ceiling=1000.0 * PSF_DEG).bounds(900.0 * PSF_DEG) == pytest.approx((1000.0 * PSF_DEG,) * 2)
     assert ReplanConfig().bounds(2750.0 * PSF_DEG) == (ReplanConfig().qa_min, ReplanConfig().qa_max)
+    # the guard's no-lowering rule: in a headwind above the pre-launch profile the bottom is the current limit
+    assert c.bounds(2500.0 * PSF_DEG, 1.2) == pytest.approx((2500.0 * PSF_DEG, 2750.0 * PSF_DEG))
+    assert c.bounds(2500.0 * PSF_DEG, 0.9) == c.bounds(2500.0 * PSF_DEG, float("nan")) == c.bounds(2500.0 * PSF_DEG)
     with pytest.raises(InputError, match="qa_ceiling"):
         ReplanConfig(qa_ceiling=0.0)

@@ -311,8 +311,6 @@ def allocate_solve_w(T, dx, dy, dz, ep, G, Mx, My, Mz, u, w, e_l, ce, se):
         u[a, 1] = T[a] * (-dz[a] * w[30] + dx[a] * w[32])
 
 
-
-
 @njit(**JIT)
 def allocate_s(T, dx, dy, dz, ep, G, Mx, My, Mz, u):
     """``allocate_w`` with its own scratch: T, dx, dy, dz, ep, G, Mx, My, Mz, u as there (u (G,2) written;

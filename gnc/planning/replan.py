@@ -30,9 +30,9 @@ in a headwind stronger than the design a lower limit makes the relief align the 
 velocity that points below the flight path, the path flattens and PEG engages at a higher Q, which a prediction in
 the weaker pre-launch wind does not see (it then finds margin and lowers the limit); in such a wind the limit is
 not lowered below the current one either (the model's error grows as the limit falls there). And no re-planned
-limit exceeds
-``qa_ceiling`` (the wiring: the structure's limit load), unless the current one does: a higher limit would plan the
-flight into the factor of safety the gusts need. README, re-planning, gives the numbers.
+limit exceeds ``qa_ceiling`` (the wiring: the structure's limit load), unless the current one does: a higher limit
+would plan the flight into the factor of safety the gusts need. ``ReplanConfig.bounds`` holds both bounds of the
+search; README, re-planning, gives the numbers.
 
 The flight's phase-3 steering follows a stored acceleration-direction profile; the predictive simulation flies the
 angle-of-attack shape the profile was designed from (``steering`` parameters), with the same Q-alpha clip. Units SI;
@@ -248,11 +248,17 @@ class ReplanConfig:
         if self.qa_ceiling is not None and not self.qa_ceiling > 0:
             raise InputError("replan.qa_ceiling", self.qa_ceiling, "> 0 [Pa rad] (None: qa_max)")
 
-    def bounds(self, qa_current: float) -> tuple:
+    def bounds(self, qa_current: float, wind_scale: float = float("nan")) -> tuple:
         """The search's bounds [Pa rad] for a flight flying ``qa_current``: [qa_min, qa_max], the top lowered to
-        ``max(qa_ceiling, qa_current)`` (and the bottom with it when the ceiling is below qa_min)."""
+        ``max(qa_ceiling, qa_current)`` (and the bottom with it when the ceiling is below qa_min); in a headwind
+        stronger than the pre-launch profile (``wind_scale``, ``measured_wind_scale`` > 1; NaN: not measured) the
+        bottom raised to ``qa_current`` (the guard: the limit is not lowered there; the relief's flattening, which a
+        lower limit feeds, is where the model's error grows; README, re-planning)."""
         hi = self.qa_max if self.qa_ceiling is None else min(self.qa_max, max(self.qa_ceiling, float(qa_current)))
-        return min(self.qa_min, hi), hi
+        lo = min(self.qa_min, hi)
+        if wind_scale > 1.0:
+            lo = max(lo, min(float(qa_current), hi))
+        return lo, hi
 
 
 @dataclass
@@ -297,7 +303,7 @@ class Replanner:
         if self.config.wind_guard and self.prelaunch is not None:
             s = measured_wind_scale(wind, self.prelaunch, state.alt_m, self.model.site.azimuth_rad)
         self.last_wind_scale = s
-        if math.isfinite(s) and s > 1.0:
+        if s > 1.0:             # NaN (not measurable) compares False
             return extrapolated_wind(wind, self.prelaunch, state.alt_m, s)
         return wind
 
@@ -312,11 +318,7 @@ class Replanner:
             r = m.run(self.steering.rows(qa), state)
             return r.on_orbit_mass_kg, r.status
 
-        lo, hi = c.bounds(qa_current)
-        if math.isfinite(self.last_wind_scale) and self.last_wind_scale > 1.0:
-            # the guard: in a headwind stronger than the design the limit is not lowered (the relief's flattening,
-            # which a lower limit feeds, is where the model's error grows; README, re-planning)
-            lo = max(lo, min(float(qa_current), hi))
+        lo, hi = c.bounds(qa_current, self.last_wind_scale)
         res = search_qalpha_limit(predict, req, lo, hi, n_grid=c.n_grid, n_refine=c.n_refine,
                                   max_evaluations=c.max_evaluations - 1)
         cur = m.run(self.steering.rows([qa_current]), state, record=c.update_profile)
