@@ -247,3 +247,37 @@ def test_nothing_in_the_core_names_the_als():
                 assert not bad.search(n.value.strip()), (p, n.value)
             if isinstance(n, ast.Name):
                 assert not bad.search(n.id), (p, n.id)
+
+
+def test_structure_limits_one_reader(tmp_path):
+    """``[structure]`` is read once (vehicles.loader.load_structure) for the re-plan's ceiling and the Monte Carlo's
+    outcome: the A.L.S.'s 2,750 / 3,850 psf-deg converted once; a file without the section gives None; a capability
+    below the limit load, or a non-positive limit, is refused naming the field."""
+    from runs.wiring.mc_ascent import OutcomeCriteria
+    from runs.wiring.replan import structure_limit_Pa_rad
+    from vehicles.loader import load_structure
+    st = load_structure("als")
+    assert st.qalpha_design_limit_Pa_rad == pytest.approx(2750.0 * PSF_DEG, rel=1e-12)
+    assert st.qalpha_capability_Pa_rad == pytest.approx(3850.0 * PSF_DEG, rel=1e-12)
+    assert structure_limit_Pa_rad("als") == st.qalpha_design_limit_Pa_rad
+    c = OutcomeCriteria.load(str(ROOT / "als" / "vehicle.toml"), str(ROOT / "als" / "mission.toml"))
+    assert (c.qalpha_design_Pa_rad, c.qalpha_capability_Pa_rad) == (st.qalpha_design_limit_Pa_rad,
+                                                                   st.qalpha_capability_Pa_rad)
+    src = (ROOT / "als" / "vehicle.toml").read_text()
+    sec = src[src.index("[structure]"):]
+    sec = sec[:sec.index("\n[", 1) if "\n[" in sec[1:] else len(sec)]
+    for text, frag in ((src.replace(sec, ""), None),
+                       (src.replace('qalpha_capability = [3850.0, "psf-deg"]', 'qalpha_capability = [2000.0, "psf-deg"]'),
+                        "qalpha_capability"),
+                       (src.replace('qalpha_design_limit = [2750.0, "psf-deg"]', 'qalpha_design_limit = [0.0, "psf-deg"]'),
+                        "qalpha_design_limit")):
+        d = tmp_path / f"v{len(list(tmp_path.iterdir()))}"
+        shutil.copytree(ROOT / "als", d)
+        (d / "vehicle.toml").write_text(text)
+        if frag is None:
+            assert load_structure(d) == type(st)(None, None)
+            with pytest.raises(InputError, match="structure.qalpha_capability.*missing"):
+                OutcomeCriteria.load(str(d / "vehicle.toml"), str(ROOT / "als" / "mission.toml"))
+        else:
+            with pytest.raises(InputError, match=frag):
+                load_structure(d)

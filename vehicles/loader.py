@@ -553,6 +553,35 @@ def load_vehicle_for_mission(vehicle, mission="als", payload_offload_kg: float |
     return with_payload_offload(veh, off, mis.payload_element, mis.reserve_success_probability)
 
 
+@dataclass(frozen=True)
+class StructureLimits:
+    """The vehicle file's ``[structure]`` Q-alpha limits [Pa rad] (None: the file states none).
+
+    qalpha_design_limit_Pa_rad: the limit load of the primary structure (the ceiling of an in-flight re-plan, the
+    Monte Carlo's design-limit margin); qalpha_capability_Pa_rad: the load above which the structure fails (the Monte
+    Carlo's structural-failure class). The one reader of the section (``runs.wiring.replan.structure_limit_Pa_rad``
+    and ``runs.wiring.mc_ascent.OutcomeCriteria`` both read through it)."""
+
+    qalpha_design_limit_Pa_rad: float | None
+    qalpha_capability_Pa_rad: float | None
+
+
+def load_structure(path_or_name="als") -> StructureLimits:
+    """The ``[structure]`` section of a vehicle file (a name or path, as :func:`load_vehicle`), SI. Each limit is
+    > 0; the capability, when both are stated, is not below the design limit."""
+    f = _resolve(path_or_name, "vehicle.toml")
+    F = Fields(_read_toml(f).get("structure", {}), f"{_label(f)}: structure")
+    design = F.q("qalpha_design_limit", "q_alpha", default=None, lo=0.0, lo_open=True)
+    cap = F.q("qalpha_capability", "q_alpha", default=None, lo=0.0, lo_open=True)
+    design = None if design is None else float(design)
+    cap = None if cap is None else float(cap)
+    if design is not None and cap is not None and cap < design:
+        raise InputError(F.f("qalpha_capability"), F.t["qalpha_capability"],
+                         f">= qalpha_design_limit ({F.t['qalpha_design_limit']}): the structure fails above its "
+                         f"capability, which includes the factor of safety over the limit load")
+    return StructureLimits(design, cap)
+
+
 def performance_reserve_summary(vehicle: VehicleModel) -> dict:
     """The summary JSONs' ``performance_reserve`` block for a vehicle from :func:`load_vehicle_for_mission`:
     payload_element, payload_kg (flown), payload_file_kg, payload_offload_kg, success_probability (None: no

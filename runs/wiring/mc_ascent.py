@@ -94,19 +94,25 @@ class OutcomeCriteria:
     def load(cls, vehicle_file: str, mission_file: str) -> "OutcomeCriteria":
         import tomllib
 
+        from flightsim.errors import InputError
+        from vehicles.loader import load_structure
         from vehicles.units import Fields
         with open(mission_file, "rb") as fh:
             mis = tomllib.load(fh)
-        with open(vehicle_file, "rb") as fh:
-            veh = tomllib.load(fh)
+        st = load_structure(vehicle_file)
         T = Fields(mis.get("insertion_tolerance", {}), f"{mission_file}: insertion_tolerance")
         O = Fields(mis.get("outcome", {}), f"{mission_file}: outcome")
-        S = Fields(veh.get("structure", {}), f"{vehicle_file}: structure")
+        for key, v in (("qalpha_capability", st.qalpha_capability_Pa_rad),
+                       ("qalpha_design_limit", st.qalpha_design_limit_Pa_rad)):
+            if v is None:
+                raise InputError(f"{vehicle_file}: structure.{key}", "missing",
+                                 "a required field ([number, \"unit\"] in q_alpha): the Monte Carlo judges loads by it",
+                                 problem="is")
         return cls(perigee_band_m=T.q("perigee_altitude", "length", lo=0.0, lo_open=True),
                    apogee_band_m=T.q("apogee_altitude", "length", lo=0.0, lo_open=True),
                    inclination_band_rad=T.q("inclination", "angle", lo=0.0, lo_open=True),
-                   qalpha_capability_Pa_rad=S.q("qalpha_capability", "q_alpha", lo=0.0, lo_open=True),
-                   qalpha_design_Pa_rad=S.q("qalpha_design_limit", "q_alpha", lo=0.0, lo_open=True),
+                   qalpha_capability_Pa_rad=st.qalpha_capability_Pa_rad,
+                   qalpha_design_Pa_rad=st.qalpha_design_limit_Pa_rad,
                    attitude_error_bound_rad=O.q("attitude_error_bound", "angle", lo=0.0, lo_open=True),
                    pitch_yaw_rate_bound_rad_s=O.q("pitch_yaw_rate_bound", "angular_rate", lo=0.0, lo_open=True),
                    roll_rate_bound_rad_s=O.q("roll_rate_bound", "angular_rate", lo=0.0, lo_open=True),

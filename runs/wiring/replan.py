@@ -41,14 +41,6 @@ def structure_limit_Pa_rad(vehicle="als"):
     A.L.S.: 2,750 psf-deg, under a 1.4 factor of safety to the 3,850 psf-deg capability); None when the file states
     none. vehicle: a name or path (``vehicles.loader``). The ceiling of the re-planned limit (``ReplanConfig.
     qa_ceiling``): a re-plan does not plan a flight into the factor of safety the gusts need."""
-    import tomllib
-
-    from vehicles.loader import _resolve
-    from vehicles.units import Fields
-    f = _resolve(vehicle, "vehicle.toml")
-    with open(f, "rb") as fh:
-        st = tomllib.load(fh).get("structure", {})
-    if "qalpha_design_limit" not in st:
-        return None
-    return Fields(st, f"{f}: structure").q("qalpha_design_limit", "q_alpha", lo=0.0, lo_open=True)
+    from vehicles.loader import load_structure
+    return load_structure(vehicle).qalpha_design_limit_Pa_rad
 
