@@ -279,6 +279,40 @@ def test_planar_state_from_inertial_uses_the_plumb_line_at_the_site():
     assert st.v_vertical_m_s == pytest.approx(vv, abs=1e-9)
 
 
+def test_phase4_flies_about_the_geocentre():
+    """Phases 1-3 fly the frame whose vertical at the site is its plumb line; phase 4 flies about the Earth's
+    centre, which lies radius_m from the site along the geocentric radial, 0.180 deg off the plumb line at
+    34.63 deg on WGS-84 (lat - atan((1 - f)^2 tan lat), exact for the ellipsoid's normal at zero height; checked
+    against the angle between the WGS-84 site's position and its geodetic normal to 2e-6 deg). The model moves its
+    state there when phase 4 begins (cfg C_GCX, C_GCZ), and planar_state_from_inertial maps a phase-4 state in
+    those axes about the geocentre: the site on the radial at the model's offset angle (1e-6 m), a velocity along
+    the geocentric radial vertical (1e-9 m/s). On a sphere the offset is zero."""
+    from flightsim.frames import ecef_from_geodetic
+    from flightsim.earth import Earth
+    E = Earth.wgs84()
+    lat, lon, az = 34.632 * DEG, -120.611 * DEG, 186.2 * DEG
+    r0 = np.asarray(ecef_from_geodetic(np.array([lat]), np.array([lon]), np.array([0.0]), E.a, E.f)).reshape(3)
+    R = float(np.linalg.norm(r0))
+    up0, d0, n = P.pitch_plane_frame(r0, az, lat)
+    dev = lat - math.atan((1 - E.f) ** 2 * math.tan(lat))
+    assert math.degrees(dev) == pytest.approx(math.degrees(math.acos(float(up0 @ r0) / R)), abs=2e-6)
+    mod = make_model(dt=1.0, geocentre_offset_rad=dev)
+    assert mod.geocentre_offset_rad == dev and make_model(dt=1.0).geocentre_offset_rad == 0.0
+    assert mod._cfg[P.C_GCX] == pytest.approx(mod.radius_m * math.sin(dev) * math.cos(mod.site.azimuth_rad), abs=1e-6)
+    assert mod._cfg[P.C_GCZ] == pytest.approx(mod.radius_m * (1 - math.cos(dev)), rel=1e-12)
+    cx, cz = math.sin(dev) * math.cos(az), 1 - math.cos(dev)         # the same offset for this site and azimuth
+    om = np.array([0.0, 0.0, E.omega])
+    r = r0 * (1.0 + 100e3 / R)
+    v = 300.0 * r0 / R + np.cross(om, r)
+    st = P.planar_state_from_inertial(150.0, r, v, r0, az, lat, E.omega, R, (1.0,), (True,), alt_m=100e3, phase=4)
+    # the site's radial in the model's phase-4 frame: centre at (C_GCX, C_GCZ) below the site (0, R)
+    assert st.downrange_m == pytest.approx(R * math.atan2(-cx, 1.0 - cz), abs=1e-6)
+    # (the geocentric radial leaves the pitch plane by sin(0.18 deg) sin(Az) = 3.4e-4 rad: projected out)
+    cn = float(r0 @ n) / R
+    assert abs(st.v_horizontal_m_s) < 1e-9
+    assert st.v_vertical_m_s == pytest.approx(300.0 * math.sqrt(1.0 - cn * cn), abs=1e-9)
+
+
 def test_sixdof_series_flight_path_angle_is_signed_in_the_pitch_plane():
     """The 6DOF's flight-path angle compared with the model's is signed in the pitch plane: a vehicle moving
     uprange (north for the 186.2 deg launch), 89 deg up from the uprange horizontal, has 91 deg, not 89 (the

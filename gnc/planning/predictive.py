@@ -79,7 +79,7 @@ SHAPE_NEW_ALPHA = 1
 # configuration vector
 (C_MU, C_R, C_OMN, C_FLAT, C_HTOWER, C_TPEG, C_DT, C_DTL, C_RT, C_VT, C_GT, C_TMAX, C_PEGDT, C_THRREF,
  C_UPERP, C_EXOPT, C_P4PLANE, C_VFULL, C_LAT, C_AZ, C_INCL, C_J2, C_AEQ, C_GMAX, C_SEP0, C_SEP1, C_ASEP,
- C_INSEP, C_KBL, C_SBL) = range(30)
+ C_INSEP, C_KBL, C_SBL, C_P3RATE, C_GCX, C_GCZ) = range(33)
 
 # recorded channels
 REC_NAMES = ("t_s", "downrange_m", "alt_m", "v_m_s", "gamma_rad", "theta_rad", "alpha_rad", "delta_rad",
@@ -187,6 +187,30 @@ def _balance(Tg, on, eg_f, cx, cz, D):
 
 # ----------------------------------------------------------------------------- right-hand side
 @njit(**JIT)
+def _alpha_cmd(t, qbar, pr, cfg, lim_started):
+    """Phase 3: the flight software's angle-of-attack command [rad] and its limit alpha_lim [rad] at time t [s]
+    and dynamic pressure qbar [Pa] (gnc.guidance.atmospheric, one source): alpha_lim = min(QA_lim / Q, alpha_max);
+    bucket: alpha_1 until limiting has begun and Q has passed its maximum, then alpha_2; new alpha: alpha_lim
+    with the sign of alpha_1; clipped to +-alpha_lim (load relief). lim_started is the latch code: 0 not limited
+    yet, 1 limited, 2 limited and past maximum Q (the events are located inside the step by the driver); then
+    the cap around booster separation, blended in before the window (steer_with_load_relief:
+    separation_weight_s, separation_cap_s; the flag C_INSEP is set by the driver at step starts: the blend's
+    start, the window's start and end are step boundaries, the weight is a smooth function of the time inside)."""
+    alim = _ga.alpha_limit_s(pr[P_QALIM], qbar, pr[P_AMAX])
+    ac = _ga.alpha_primary_s(1 if pr[P_SHAPE] == SHAPE_BUCKET else 2, pr[P_ALPHA1], pr[P_ALPHA2], alim,
+                             lim_started >= 1, lim_started >= 2)
+    ac = ac + _ga.load_relief_s(ac, 0.0, alim)[0]
+    if cfg[C_INSEP] > 0.5:
+        ws = 1.0 if cfg[C_SBL] <= 0.0 else _ga.separation_weight_s(t, cfg[C_SEP0], cfg[C_SEP1], cfg[C_SBL])[0]
+        if ws >= 1.0:               # the cap itself (without a blend: the whole window, as the flag says)
+            ac = min(max(ac, -cfg[C_ASEP]), cfg[C_ASEP])
+            alim = min(alim, cfg[C_ASEP])
+        else:
+            ac = _ga.separation_cap_s(ac, cfg[C_ASEP], ws)
+    return ac, alim
+
+
+@njit(**JIT)
 def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started, cfgi, steer,
          mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
          atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag):
@@ -225,6 +249,7 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
     # atmosphere (uniform table in x = h/(1 + h/r0); log-linear p, rho; zero above the top)
     xg = h / (1.0 + h * atm_s[4])
     na = int(atm_s[3])
+    dlr = 0.0               # d ln(rho) / dh [1/m] (the phase-3 rate of Q)
     if xg > atm_s[2]:
         p_a = 0.0
         rho = 0.0
@@ -240,8 +265,12 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
         p_a = math.exp(atm_tab[1, ia] + fr * (atm_tab[1, ia + 1] - atm_tab[1, ia]))
         rho = math.exp(atm_tab[2, ia] + fr * (atm_tab[2, ia + 1] - atm_tab[2, ia]))
         a_s = atm_tab[3, ia] + fr * (atm_tab[3, ia + 1] - atm_tab[3, ia])
-    # wind along the downrange horizontal (tailwind positive)
+        if u > 0.0:
+            dxh = 1.0 / (1.0 + h * atm_s[4])
+            dlr = (atm_tab[2, ia + 1] - atm_tab[2, ia]) / atm_s[1] * dxh * dxh
+    # wind along the downrange horizontal (tailwind positive) and its altitude gradient
     wt = 0.0
+    dwt = 0.0
     nw = w_alt.shape[0]
     if nw > 1 and h <= w_alt[nw - 1]:
         if h <= w_alt[0]:
@@ -250,6 +279,7 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
             iw = _find(w_alt, nw, h)
             s = (h - w_alt[iw]) / (w_alt[iw + 1] - w_alt[iw])
             wt = w_tail[iw] + s * (w_tail[iw + 1] - w_tail[iw])
+            dwt = (w_tail[iw + 1] - w_tail[iw]) / (w_alt[iw + 1] - w_alt[iw])
     vaX = VXr - wt * ex
     vaZ = VZr - wt * ez
     Va = math.sqrt(vaX * vaX + vaZ * vaZ)
@@ -266,6 +296,9 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
     # attitude (local pitch from the local horizontal) and commanded pitch acceleration
     thdd = 0.0
     thd = 0.0
+    ac = 0.0
+    th_h = 0.0
+    wk, wdk, wddk = 1.0, 0.0, 0.0
     if phase == 1:
         th_loc = 0.5 * math.pi
     elif phase == 2:
@@ -275,36 +308,25 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
         thd = _ga.kick_rate_s(tau, pr[P_TKICK], 0.5 * math.pi, pr[P_THETA_F])
         thdd = _ga.kick_accel_s(tau, pr[P_TKICK], 0.5 * math.pi, pr[P_THETA_F])
     elif phase == 3:
-        # the flight software's angle-of-attack law (gnc.guidance.atmospheric, one source): alpha_lim =
-        # min(QA_lim / Q, alpha_max); bucket: alpha_1 until limiting has begun and Q has passed its maximum, then
-        # alpha_2; new alpha: alpha_lim with the sign of alpha_1; clipped to +-alpha_lim (load relief). lim_started
-        # is the latch code here: 0 not limited yet, 1 limited, 2 limited and past maximum Q (the events are located
-        # inside the step by the driver)
-        alim = _ga.alpha_limit_s(pr[P_QALIM], qbar, pr[P_AMAX])
-        ac = _ga.alpha_primary_s(1 if pr[P_SHAPE] == SHAPE_BUCKET else 2, pr[P_ALPHA1], pr[P_ALPHA2], alim,
-                                 lim_started >= 1, lim_started >= 2)
-        ac = ac + _ga.load_relief_s(ac, 0.0, alim)[0]
-        if cfg[C_INSEP] > 0.5:
-            # the flight software's cap around booster separation, blended in before the window (gnc.guidance.
-            # atmospheric steer_with_load_relief: separation_weight_s, separation_cap_s); the flag is set by the
-            # driver at step starts (the blend's start, the window's start and end are step boundaries), the weight
-            # is a smooth function of the stage time inside
-            ws = 1.0 if cfg[C_SBL] <= 0.0 else _ga.separation_weight_s(t, cfg[C_SEP0], cfg[C_SEP1], cfg[C_SBL])[0]
-            if ws >= 1.0:               # the cap itself (without a blend: the whole window, as the flag says)
-                ac = min(max(ac, -cfg[C_ASEP]), cfg[C_ASEP])
-                alim = min(alim, cfg[C_ASEP])
-            else:
-                ac = _ga.separation_cap_s(ac, cfg[C_ASEP], ws)
+        # the flight software's angle-of-attack law (_alpha_cmd: gnc.guidance.atmospheric, one source)
+        ac, alim = _alpha_cmd(t, qbar, pr, cfg, lim_started)
         diag[13] = alim
-        th_loc = gam_a + ac
+        th_law = gam_a + ac
+        th_loc = th_law
         # the kick end blended (the flight software's kick_blend): from holding the kick's end attitude theta_f
-        # (of the thrust resultant when phases 1-2 command it: body = theta_f + eps_T) to the alpha law
-        wk = _ga.blend_weight_s(t - (t_kick0 + pr[P_TKICK]), cfg[C_KBL])[0] if t_kick0 == t_kick0 else 1.0
+        # (of the thrust resultant when phases 1-2 command it: body = theta_f + eps_T) to the alpha law, with the
+        # blend's own rate and acceleration (w' (law - hold), w'' (law - hold): the flight software feeds them
+        # forward, cmd.w_ff / cmd.a_ff); the law's rate is added below (p3_rate)
+        wk, wdk, wddk = _ga.blend_weight_s(t - (t_kick0 + pr[P_TKICK]), cfg[C_KBL]) if t_kick0 == t_kick0 \
+            else (1.0, 0.0, 0.0)
         if wk < 1.0:
             th_h = pr[P_THETA_F]
             if cfg[C_THRREF] > 0.5:
                 th_h += _thrust_offset(Tg, on, eg_f, _balance(Tg, on, eg_f, cx, cz, 0.0))
-            th_loc = wk * th_loc + (1.0 - wk) * th_h
+            th_loc = wk * th_law + (1.0 - wk) * th_h
+            if cfg[C_P3RATE] > 0.5:
+                thd = wdk * (th_law - th_h)
+                thdd = wddk * (th_law - th_h)
     else:
         th_loc = 0.0        # set from the steering direction below
     # nozzle deflection balancing the commanded moment, aerodynamic moment included
@@ -333,59 +355,96 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
         # actually flown balances the aerodynamic moment and the commanded acceleration as well (below), so the
         # thrust points off the command by the difference, as in flight: 0.16-0.24 deg during the A.L.S. kick
         d_tr = _balance(Tg, on, eg_f, cx, cz, 0.0)
-    for it in range(1):
-        if thr_ref:
-            th_i = th_thr_i + _thrust_offset(Tg, on, eg_f, d_tr)
-            th_loc = th_i + phi
-        else:
-            th_i = th_loc - phi
-        bxX = math.cos(th_i)
-        bxZ = math.sin(th_i)
-        bzX = bxZ
-        bzZ = -bxX
-        ub = vaX * bxX + vaZ * bxZ
-        wb = vaX * bzX + vaZ * bzZ
-        cross = abs(wb)
-        alpha_t = math.atan2(cross, ub)
-        Fxa = 0.0
-        Fza = 0.0
-        Ma = 0.0
-        if qbar > 0.0:
-            Mc = mach
-            Ac = alpha_t
-            if Mc < ae_mach[cfgi, 0]:
-                Mc = ae_mach[cfgi, 0]
-            if Mc > ae_mach[cfgi, nM - 1]:
-                Mc = ae_mach[cfgi, nM - 1]
-            if Ac > ae_alpha[cfgi, nA - 1]:
-                Ac = ae_alpha[cfgi, nA - 1]
-            CA = _interp2(ae_mach[cfgi], nM, ae_alpha[cfgi], nA, ae_tab[cfgi, 0], Mc, Ac, cubic, col)
-            CN = _interp2(ae_mach[cfgi], nM, ae_alpha[cfgi], nA, ae_tab[cfgi, 1], Mc, Ac, cubic, col)
-            xcp = _interp2(ae_mach[cfgi], nM, ae_alpha[cfgi], nA, ae_tab[cfgi, 2], Mc, Ac, cubic, col)
-            CD = _interp1(ae_mach[cfgi], nM, ae_cd[cfgi], Mc, cubic)
-            qS = qbar * S
-            Fxa = -qS * CA
-            if cross > 1e-12:
-                Fza = -qS * CN * wb / cross
-            if CD != 0.0:
-                Fxa -= qS * CD * ub / Va
-                Fza -= qS * CD * wb / Va
-            Ma = (-cz) * Fxa - (xcp - cx) * Fza
+    if thr_ref:
+        th_i = th_thr_i + _thrust_offset(Tg, on, eg_f, d_tr)
+        th_loc = th_i + phi
+    else:
+        th_i = th_loc - phi
+    bxX = math.cos(th_i)
+    bxZ = math.sin(th_i)
+    bzX = bxZ
+    bzZ = -bxX
+    ub = vaX * bxX + vaZ * bxZ
+    wb = vaX * bzX + vaZ * bzZ
+    cross = abs(wb)
+    alpha_t = math.atan2(cross, ub)
+    Fxa = 0.0
+    Fza = 0.0
+    Ma = 0.0
+    kq = 0.0                 # pitch-damping moment per body rate [N m s/rad] (Cmq, as the 6DOF's src_aero)
+    if qbar > 0.0:
+        Mc = mach
+        Ac = alpha_t
+        if Mc < ae_mach[cfgi, 0]:
+            Mc = ae_mach[cfgi, 0]
+        if Mc > ae_mach[cfgi, nM - 1]:
+            Mc = ae_mach[cfgi, nM - 1]
+        if Ac > ae_alpha[cfgi, nA - 1]:
+            Ac = ae_alpha[cfgi, nA - 1]
+        CA = _interp2(ae_mach[cfgi], nM, ae_alpha[cfgi], nA, ae_tab[cfgi, 0], Mc, Ac, cubic, col)
+        CN = _interp2(ae_mach[cfgi], nM, ae_alpha[cfgi], nA, ae_tab[cfgi, 1], Mc, Ac, cubic, col)
+        xcp = _interp2(ae_mach[cfgi], nM, ae_alpha[cfgi], nA, ae_tab[cfgi, 2], Mc, Ac, cubic, col)
+        CD = _interp1(ae_mach[cfgi], nM, ae_cd[cfgi], Mc, cubic)
+        qS = qbar * S
+        Fxa = -qS * CA
+        if cross > 1e-12:
+            Fza = -qS * CN * wb / cross
+        if CD != 0.0:
+            Fxa -= qS * CD * ub / Va
+            Fza -= qS * CD * wb / Va
+        Ma = (-cz) * Fxa - (xcp - cx) * Fza
+        if Va > 1e-6:
+            c = ae_s[cfgi, 2]
+            kq = qS * c * ae_s[cfgi, 4] * c / (2.0 * Va)
+    # the body's inertial pitch rate is the attitude's local rate minus the rate of the local vertical
+    phid = 0.0 if flat else (Z * VX - X * VZ) / (rr * rr)
+    npass = 2 if (phase == 3 and cfg[C_P3RATE] > 0.5) else 1
+    aX = 0.0
+    aZ = 0.0
+    Fx = 0.0
+    Fz = 0.0
+    for it in range(npass):
+        if it == 1:
+            # phase 3: the attitude's rate and acceleration from the law theta = gamma_air + alpha_cmd (perfect
+            # control, as the 6DOF's loop tracks it): d(gamma_air)/dt from the first pass's acceleration (the
+            # air-relative velocity turned by the acceleration, the wind's altitude gradient and the local
+            # vertical's rotation), d(alpha_cmd)/dt by a difference of _alpha_cmd along the rate of Q; blended
+            # like the attitude. They enter the balance through the pitch damping (Cmq: 0.6-2.5e6 N m at 20-60 s
+            # on the A.L.S., 10-15 % of the aerodynamic moment) and J_yy theta'' (the blend's 2 w' d(law)/dt)
+            if flat:
+                hd = VZ
+                vdX = aX
+                vdZ = aZ
+            else:
+                hd = (X * VX + Z * VZ) / rr
+                vdX = aX - omn * VZ
+                vdZ = aZ + omn * VX
+            wd_ = dwt * hd
+            vdX += -wd_ * ex + wt * phid * ux
+            vdZ += -wd_ * ez + wt * phid * uz
+            va_e = vaX * ex + vaZ * ez
+            va_u = vaX * ux + vaZ * uz
+            gd = phid
             if Va > 1e-6:
-                c = ae_s[cfgi, 2]
-                Ma += qS * c * ae_s[cfgi, 4] * thd * c / (2.0 * Va)
-        delta = _balance(Tg, on, eg_f, cx, cz, Iyy * thdd - Ma)
-    Fxt = 0.0
-    Fzt = 0.0
-    for g in range(nG):
-        if on[g]:
-            ep = eg_f[g, 5] + delta
-            Fxt += Tg[g] * math.cos(ep)
-            Fzt += Tg[g] * math.sin(ep)
-    Fx = Fxa + Fxt
-    Fz = Fza + Fzt
-    aX = (Fx * bxX + Fz * bzX) / m + gX
-    aZ = (Fx * bxZ + Fz * bzZ) / m + gZ
+                gd += (va_e * (vdX * ux + vdZ * uz) - va_u * (vdX * ex + vdZ * ez)) / (Va * Va)
+            qd = qbar * dlr * hd + rho * (vaX * vdX + vaZ * vdZ)
+            hh = 1e-3
+            acp, _al = _alpha_cmd(t + hh, qbar + qd * hh, pr, cfg, lim_started)
+            law_d = gd + (acp - ac) / hh
+            thd = wk * law_d + wdk * ((gam_a + ac) - th_h) if wk < 1.0 else law_d
+            thdd = (wddk * ((gam_a + ac) - th_h) + 2.0 * wdk * law_d) if wk < 1.0 else 0.0
+        delta = _balance(Tg, on, eg_f, cx, cz, Iyy * thdd - Ma - kq * (thd - phid))
+        Fxt = 0.0
+        Fzt = 0.0
+        for g in range(nG):
+            if on[g]:
+                ep = eg_f[g, 5] + delta
+                Fxt += Tg[g] * math.cos(ep)
+                Fzt += Tg[g] * math.sin(ep)
+        Fx = Fxa + Fxt
+        Fz = Fza + Fzt
+        aX = (Fx * bxX + Fz * bzX) / m + gX
+        aZ = (Fx * bxZ + Fz * bzZ) / m + gZ
     # diagnostics
     diag[0] = th_loc - gam_a
     diag[1] = th_loc
@@ -772,6 +831,13 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                     VX = vx * cp + vz * sp + omn * Z
                     VZ = -vx * sp + vz * cp - omn * X
                     flat = False
+                # phases 1-3 fly the frame whose vertical at the site is its plumb line (gravity along the model's
+                # radial, as the effective gravity is along the geodetic normal); phase 4 (vacuum, inverse-square
+                # gravitation with J2 about the Earth's centre) flies about the geocentre: the state is put
+                # relative to it (its position in the model frame (C_GCX, C_GCZ): the geocentric radial at the
+                # site is 0.18 deg off the plumb line at 34.6 deg latitude); velocities are unchanged (inertial)
+                X -= cf[C_GCX]
+                Z -= cf[C_GCZ]
                 fold = True
             if fold:
                 fold = False
@@ -1420,6 +1486,17 @@ class PredictiveModel:
                  4 s / 10 s, the flight software's tracking set; 0: the steps of the old law, ``STEP_LAW``):
                  phase 3 starts holding the kick's end attitude and moves to the alpha law with the weight
                  ``gnc.guidance.atmospheric.blend_weight_s``; the cap is blended in over sep_blend_s before the window
+    geocentre_offset_rad: the angle [rad] of the site's geocentric radial from its plumb line, towards the equator
+                 (None: from ``earth.f``, ``lat - atan((1 - f)^2 tan lat)``; a sphere standing in for an ellipsoid,
+                 as ``runs.wiring.design.build_model(like_for_like=True)``'s, passes the ellipsoid's, 0.180 deg for
+                 WGS-84 at 34.6 deg). Phases 1-3 fly the frame whose vertical at the site is the plumb line; phase 4
+                 (vacuum, gravitation with J2 about the Earth's centre) flies about the geocentre, which lies
+                 ``radius_m`` from the site along the geocentric radial: the state is moved there when phase 4
+                 begins (position only; ``planar_state_from_inertial`` maps phase-4 states the same way)
+    phase3_rate: True (default): the phase-3 moment balance includes the attitude's rate and acceleration, as
+                 the 6DOF flies them: the pitch damping (Cmq) of the body rate d(gamma_air + alpha_cmd)/dt (blended
+                 at the kick end) and J_yy theta'' of the kick-end blend (w'' (law - hold) + 2 w' d(law)/dt, the
+                 flight software's cmd.a_ff); False: the former balance (no rate, no acceleration in phase 3)
     """
 
     def __init__(self, vehicle, *, earth, atmosphere, wind=None, site: LaunchSite, target: InsertionTarget,
@@ -1429,13 +1506,15 @@ class PredictiveModel:
                  exo_pointing: str = "thrust", phase4_plane: str = "pitch", radius_m: float | None = None,
                  inclination_rad: float | None = None, gamma_max_rad: float = 0.5 * math.pi,
                  sep_window_s: tuple = (), alpha_sep_rad: float = 1.0 * math.pi / 180.0,
-                 kick_blend_s: float | None = None, sep_blend_s: float | None = None):
+                 kick_blend_s: float | None = None, sep_blend_s: float | None = None, phase3_rate: bool = True,
+                 geocentre_offset_rad: float | None = None):
         check_range("dt", dt, 0.01, 1.0)
         _gdef = _ga.AtmosphericGuidanceConfig      # the flight software's defaults (one source)
         kick_blend_s = _gdef.kick_blend_s if kick_blend_s is None else kick_blend_s
         sep_blend_s = _gdef.sep_blend_s if sep_blend_s is None else sep_blend_s
         self.kick_blend_s = check_range("kick_blend_s", kick_blend_s, 0.0, 60.0)
         self.sep_blend_s = check_range("sep_blend_s", sep_blend_s, 0.0, 60.0)
+        self.phase3_rate = bool(phase3_rate)
         if sep_window_s:
             if len(sep_window_s) != 2 or not sep_window_s[0] < sep_window_s[1]:
                 raise InputError("sep_window_s", sep_window_s, "() or (start, end) [s] with start < end")
@@ -1496,6 +1575,11 @@ class PredictiveModel:
             az_i = math.atan2(vr * math.sin(b) + ue, vr * math.cos(b))
             inclination_rad = math.acos(max(-1.0, min(1.0, math.cos(lat) * math.sin(az_i))))
         self.inclination_rad = check_range("inclination_rad", inclination_rad, 0.0, math.pi)
+        # the angle of the site's geocentric radial from its plumb line (geodetic normal), towards the equator:
+        # lat - atan((1 - f)^2 tan lat) of the earth's flattening (0.180 deg at 34.6 deg on WGS-84; 0 on a sphere)
+        dev = lat - math.atan((1.0 - f) ** 2 * math.tan(lat)) if geocentre_offset_rad is None \
+            else check_range("geocentre_offset_rad", geocentre_offset_rad, -0.01, 0.01)
+        self.geocentre_offset_rad = float(dev)
         self._cfg = np.array([earth.mu, R, self.omega_plane, 1.0 if earth_model == "flat" else 0.0,
                               self.h_tower_m, self.t_peg_s, self.dt, self.dt_launch, R + target.alt_m,
                               v_in, target.gamma_rad, float(t_max_s), float(peg_dt_s),
@@ -1507,7 +1591,8 @@ class PredictiveModel:
                               float(earth.a), float(gamma_max_rad),
                               self.sep_window_s[0] if self.sep_window_s else math.inf,
                               self.sep_window_s[1] if self.sep_window_s else -math.inf, self.alpha_sep_rad,
-                              0.0, self.kick_blend_s, self.sep_blend_s])
+                              0.0, self.kick_blend_s, self.sep_blend_s, 1.0 if phase3_rate else 0.0,
+                              R * math.sin(dev) * math.cos(site.azimuth_rad), R * (1.0 - math.cos(dev))])
         from gnc.guidance.peg import PegSettings
         # a fixed number of predictor-corrector passes per update (tolerances 0): a tolerance-based stop would
         # make the steering, hence the on-orbit mass, jump between parameter sets that differ by a difference step
@@ -1636,13 +1721,19 @@ def planar_state_from_inertial(t_s: float, r_I, v_I, r0_I, azimuth_rad: float, l
     local vertical and downrange horizontal at ``phi``. So a vehicle rising along the plumb line is a vertical
     rise in the model, and a planar state mapped into ECI by the same frame maps back to itself.
     ``alt_m`` (default: the model's ``|(x, z)| - radius_m``) lets the caller pass the 6DOF's geodetic altitude.
+
+    phase 4: the model flies phase 4 about the geocentre (``PredictiveModel`` moves its state there when phase 4
+    begins, axes unchanged), so a phase-4 state is mapped into the same axes with the centre at the Earth's
+    centre: the vertical is then the geocentric radial, and the downrange angle counts from the axis (the site
+    itself lies at 0.18 deg there on WGS-84 at 34.6 deg, as in the model).
     """
     r = np.asarray(r_I, float).reshape(3)
     v = np.asarray(v_I, float).reshape(3)
-    up0, d0, _ = pitch_plane_frame(r0_I, azimuth_rad, lat_rad)
-    p = r - np.asarray(r0_I, float).reshape(3)
+    r0 = np.asarray(r0_I, float).reshape(3)
+    up0, d0, _ = pitch_plane_frame(r0, azimuth_rad, lat_rad)
+    p, z0 = (r, 0.0) if phase == 4 else (r - r0, radius_m)
     x = float(p @ d0)
-    z = radius_m + float(p @ up0)
+    z = z0 + float(p @ up0)
     phi = math.atan2(x, z)
     u = math.sin(phi) * d0 + math.cos(phi) * up0
     e = math.cos(phi) * d0 - math.sin(phi) * up0

@@ -81,6 +81,9 @@ def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None
         earth = Earth("WGS-84 mu, omega, J2 (phase 4); sphere through the site", mis.mu_m3_s2,
                       mis.earth_radius_m, 0.0, Earth.wgs84().J2 if j2 else 0.0, mis.omega_rad_s)
         model_kw.setdefault("radius_m", r_site)
+        # the WGS-84 site's geocentric radial lies 0.18 deg off its plumb line: phase 4 flies about the geocentre
+        f84 = Earth.wgs84().f
+        model_kw.setdefault("geocentre_offset_rad", mis.lat_rad - math.atan((1.0 - f84) ** 2 * math.tan(mis.lat_rad)))
         model_kw.setdefault("phase4_plane", "target")
         alt_target = mis.perigee_radius_m - model_kw["radius_m"]
         if peg_dt_s is None:
