@@ -17,12 +17,13 @@ from gnc.planning.optimizer import hessian_preconditioner, minimize_cg
 # --q-end-max 1e5`, i.e. without the mission's Q_end bound) with the calibrated mass budget (issue 20), PEG engaged by
 # the mission's rule (separation + 5 s), the flight software's thrust-offset trim in phases 1-2, at the mission's
 # designed launch azimuth (186.2 deg), the flight software's alpha cap around booster separation, the mission's
-# flight performance reserve (payload 3,000 lb lighter, vehicles.loader.load_vehicle_for_mission) and the blends of
-# the flight software's default law (the tracking set: 4 s kick end, 10 s separation-cap entry), the phase-3 attitude
-# rate and acceleration in the moment balance (pitch damping, the blend's J theta'') and phase 4 about the geocentre
-# (session 9): 159,542 kg, alpha_2 on the flight software's 15 deg cap (session 8, without those: 84.823 / 9.300 /
-# 15.0 deg, 159,457 kg; with the former step law: 85.103 / 8.620 / 14.991 deg, 159,716 kg)
-X_OPT = np.array([84.915628100293, 9.088527987244207, 15.0]) * DEG
+# flight performance reserve (its fixed point, 0 lb: the vehicle file's payload, vehicles.loader.
+# load_vehicle_for_mission), the blends of the flight software's default law (the tracking set: 4 s kick end, 10 s
+# separation-cap entry), the phase-3 attitude rate and acceleration in the moment balance (pitch damping, the blend's
+# J theta'') and phase 4 about the geocentre (session 9): 159,596 kg, alpha_2 on the flight software's 15 deg cap
+# (reached from test_design_converges_on_the_gradient's start; the model without the session-9 terms: 85.143 / 9.078 /
+# 15.0 deg, 159,512 kg; session 8 with the payload 3,000 lb lighter: 84.823 / 9.300 / 15.0 deg, 159,457 kg)
+X_OPT = np.array([84.27979555183563, 9.617250746140202, 15.0]) * DEG
 
 
 @pytest.fixture(scope="module")
@@ -222,22 +223,22 @@ def test_q_end_bound(lfl_problem):
 def test_mission_default_shape_trades_mass_for_a_low_engagement_q(lfl_problem):
     # the bounded design: the optimum of `flightsim design --wind-scale 0.6 --qalpha-limit 2750` with the mission's
     # bound on Q at the end of phase 3 (PEG engagement) for the vehicle with thrust -2 % (design_q_end_max 60 psf =
-    # 2,873 Pa, design_q_end_thrust_scale 0.98), X_BOUNDED below (session 9's model: 158,499 kg predicted, 6DOF
-    # 158,144 kg, -0.22 %). Session 8's design with the former model, 89.43 / 6.26 / 5.96 deg, is the mission file's
-    # default shape (vehicles/als/mission.toml [guidance], tagged DESIGNED) until the reserve's fixed point
-    # re-designs it on this model; in this model it has 21 kg of flight-path penalty and 1,556 Pa Q_end with
-    # thrust -2 %. Against the unbounded optimum X_OPT (whose flatter path reaches PEG engagement at high Q with
-    # thrust -2 %) the bounded design gives up mass for a lofted path: measured Q_end with thrust -2 % 2,898 Pa (on
-    # the bound; the quadratic penalty leaves it 25 Pa above) against X_OPT's 21.6 kPa (whose core then runs dry
-    # before insertion in the model), and nominally 536 Pa against 992 Pa, for 0.65 % of the on-orbit mass
-    # (158,499 against 159,542 kg); the former default 86.45 / 8.18 / 8.35 deg: 11.8 kPa with thrust -2 %
+    # 2,873 Pa, design_q_end_thrust_scale 0.98), X_BOUNDED below (session 9's model, the reserve at its 0 lb fixed
+    # point: 158,534 kg predicted). The mission file's default shape (vehicles/als/mission.toml [guidance], tagged
+    # DESIGNED, 89.43 / 6.28 / 5.95 deg) was designed with the model before session 9's phase-3 damping and blend
+    # terms, so it is not this model's optimum until it is re-designed on it. Against the unbounded optimum X_OPT
+    # (whose flatter path reaches PEG engagement at high Q with thrust -2 %) the bounded design gives up mass for a
+    # lofted path: measured Q_end with thrust -2 % 2,894 Pa (on the bound; the quadratic penalty leaves it 21 Pa
+    # above) against X_OPT's 22.4 kPa (whose core then runs dry before insertion in the model), and nominally 536 Pa
+    # against 993 Pa, for 0.67 % of the on-orbit mass (158,534 against 159,596 kg); the former default 86.45 / 8.18 /
+    # 8.35 deg: 11.8 kPa with thrust -2 %
     from vehicles.loader import load_mission
     mis = load_mission("als")
-    x = np.array([89.37926017005144, 6.142492833464629, 6.327101007593253]) * DEG      # X_BOUNDED
+    x = np.array([89.3846, 6.1597, 6.2652]) * DEG      # X_BOUNDED
     X = np.array([x, X_OPT])
     r = lfl_problem.evaluate(X)
     # the lofted design touches the flight-path bound (Earth-relative path past 90 deg, DesignProblem's penalty):
-    # measured 0.5 kg of penalty against the optimum's 1.0 t of mass traded; X_OPT none
+    # measured 0.8 kg of penalty against the optimum's 1.1 t of mass traded; X_OPT none
     assert np.all(r.status == 0) and r.flight_path_excess[1] == 0.0
     assert lfl_problem.flight_path_weight * r.flight_path_excess[0] < 5.0
     rd = lfl_problem.model.with_thrust_scale(mis.design_q_end_thrust_scale).run(lfl_problem.rows(X))
