@@ -20,10 +20,11 @@ from gnc.planning.optimizer import hessian_preconditioner, minimize_cg
 # flight performance reserve (its fixed point, 0 lb: the vehicle file's payload, vehicles.loader.
 # load_vehicle_for_mission), the blends of the flight software's default law (the tracking set: 4 s kick end, 10 s
 # separation-cap entry), the phase-3 attitude rate and acceleration in the moment balance (pitch damping, the blend's
-# J theta'') and phase 4 about the geocentre (session 9): 159,596 kg, alpha_2 on the flight software's 15 deg cap
+# J theta'') and phase 4 about the geocentre (session 9), PEG's last update at t_go >= 1 s with the cut-off speed's
+# residual in the mass (session 10): 159,596 kg, alpha_2 on the flight software's 15 deg cap
 # (reached from test_design_converges_on_the_gradient's start; the model without the session-9 terms: 85.143 / 9.078 /
 # 15.0 deg, 159,512 kg; session 8 with the payload 3,000 lb lighter: 84.823 / 9.300 / 15.0 deg, 159,457 kg)
-X_OPT = np.array([84.27979555183563, 9.617250746140202, 15.0]) * DEG
+X_OPT = np.array([84.27979713480906, 9.617250962215339, 15.0]) * DEG
 
 
 @pytest.fixture(scope="module")
@@ -54,6 +55,27 @@ def test_objective_has_no_step_quantisation(thesis_problem, j):
     # window's 1 deg cap in the model); 0.02 kg is the bound.
     d3 = _third_differences(thesis_problem, j)
     assert np.max(np.abs(d3)) < 0.02
+
+
+def test_objective_is_smooth_where_cut_off_crosses_a_peg_update(lfl_problem):
+    # Phase 4 updates PEG every 1 s and cuts off at the time its last update predicts. Along this scan of theta_f
+    # (1e-3 deg steps at a lofted bounded design, 89.38 / 6.16 / 6.27 deg) the cut-off moves 96 ms and crosses an
+    # update time once (asserted). Before session 10 an update was made there with t_go -> 0, which steered the
+    # thrust far off the velocity for the last milliseconds, and the final speed was whatever that last
+    # prediction left: second differences of the mass up to 3.4 kg (the bounded design's optimizer stopped on "no
+    # decrease" at |g| 3.9e3). Now the last update has t_go >= the update period and the mass is corrected for the
+    # speed left to the target (predictive.py): measured max |d2| 0.045 kg (the smooth curvature along theta_f plus
+    # the linear table nodes' O(dt^2) noise, ~0.02 kg); 0.1 kg is the bound
+    n = 41
+    X = np.tile(np.array([89.3846, 6.1597, 6.2652]) * DEG, (n, 1))
+    X[:, 0] += (np.arange(n) - n // 2) * 1e-3 * DEG
+    r = lfl_problem.evaluate(X)
+    assert np.all(r.status == 0)
+    k = np.floor(r.t_final_s - lfl_problem.model.t_peg_s + 1e-9)
+    assert np.count_nonzero(np.diff(k)) == 1               # the scan crosses one update time
+    assert np.max(np.abs(np.diff(r.on_orbit_mass_kg, 2))) < 0.1
+    # the correction: an inserted run's v_residual is the speed left to the target, centimetres per second
+    assert np.all(np.abs(r.v_residual_m_s) < 0.1)
 
 
 def test_events_fall_on_step_boundaries(thesis_problem):
@@ -171,13 +193,14 @@ def test_site_radius_is_the_sixdof_sites():
 
 def test_like_for_like_prediction_matches_the_sixdof(lfl_problem):
     # issue 17.1 / 20 acceptance: the design model of `flightsim design` within 0.2 % of the 6DOF flying the design
-    # from lift-off. Measured at X_OPT (session 9): 159,542 kg predicted, 159,475 kg flown, -0.04 %. The error
-    # budget behind the 0.2 % bound: what the model leaves out is the 6DOF's attitude-tracking lag in the kick-end
-    # blend (the loop's frame hold and actuator lag, e_pitch up to -0.05 deg at 18-19 s; model restarts put it at
-    # ~0.2 % on the lofted default shape 89.43 / 6.26 / 5.96 deg, whose near-vertical path amplifies it, and below
-    # 0.1 % on this one) and the raw alpha estimate's 0.009 deg bias (< 0.05 %); the rest agrees to 0.03 %
-    # (restarts after 60 s). Before session 9: -0.57 % (phase-3 damping and blend acceleration missing in the
-    # model's balance, the rate estimate 0.03 deg/s off); -1.36 % before the tracking set.
+    # from lift-off. Measured in session 9 at the optimum with the 3,000 lb reserve (84.92 / 9.09 / 15.0 deg):
+    # 159,542 kg predicted, 159,475 kg flown, -0.04 %. The error budget behind the 0.2 % bound: what the model
+    # leaves out is the 6DOF's attitude-tracking lag in the kick-end blend (the loop's frame hold and actuator lag,
+    # e_pitch up to -0.05 deg at 18-19 s; model restarts put it at ~0.2 % on the lofted default shape 89.43 / 6.26 /
+    # 5.96 deg, whose near-vertical path amplifies it, and below 0.1 % on this one) and the raw alpha estimate's
+    # 0.009 deg bias (< 0.05 %); the rest agrees to 0.03 % (restarts after 60 s). Before session 9: -0.57 % (phase-3
+    # damping and blend acceleration missing in the model's balance, the rate estimate 0.03 deg/s off); -1.36 %
+    # before the tracking set.
     from gnc.planning.design import _designed
     from runs.wiring.ascent import fly_design
     pr = lfl_problem.evaluate(X_OPT[None], record=True)
@@ -223,22 +246,22 @@ def test_q_end_bound(lfl_problem):
 def test_mission_default_shape_trades_mass_for_a_low_engagement_q(lfl_problem):
     # the bounded design: the optimum of `flightsim design --wind-scale 0.6 --qalpha-limit 2750` with the mission's
     # bound on Q at the end of phase 3 (PEG engagement) for the vehicle with thrust -2 % (design_q_end_max 60 psf =
-    # 2,873 Pa, design_q_end_thrust_scale 0.98), X_BOUNDED below (session 9's model, the reserve at its 0 lb fixed
-    # point: 158,534 kg predicted). The mission file's default shape (vehicles/als/mission.toml [guidance], tagged
-    # DESIGNED, 89.43 / 6.28 / 5.95 deg) was designed with the model before session 9's phase-3 damping and blend
-    # terms, so it is not this model's optimum until it is re-designed on it. Against the unbounded optimum X_OPT
-    # (whose flatter path reaches PEG engagement at high Q with thrust -2 %) the bounded design gives up mass for a
-    # lofted path: measured Q_end with thrust -2 % 2,894 Pa (on the bound; the quadratic penalty leaves it 21 Pa
-    # above) against X_OPT's 22.4 kPa (whose core then runs dry before insertion in the model), and nominally 536 Pa
-    # against 993 Pa, for 0.67 % of the on-orbit mass (158,534 against 159,596 kg); the former default 86.45 / 8.18 /
-    # 8.35 deg: 11.8 kPa with thrust -2 %
+    # 2,873 Pa, design_q_end_thrust_scale 0.98), X_BOUNDED below (session 9's model with session 10's PEG terminal
+    # rule, the reserve at its 0 lb fixed point: 158,544 kg predicted, converged 2.4e5 -> 3.9; 6DOF 158,208 kg). The
+    # mission file's default shape (vehicles/als/mission.toml [guidance], tagged DESIGNED, 89.43 / 6.28 / 5.95 deg)
+    # was designed with the model before session 9's phase-3 damping and blend terms (157,075 kg in this model).
+    # Against the unbounded optimum X_OPT (whose flatter path reaches PEG engagement at high Q with thrust -2 %) the
+    # bounded design gives up mass for a lofted path: measured Q_end with thrust -2 % 2,898 Pa (on the bound; the
+    # quadratic penalty leaves it 25 Pa above) against X_OPT's 22.4 kPa (whose core then runs dry before insertion
+    # in the model), and nominally 535 Pa against 993 Pa, for 0.66 % of the on-orbit mass (158,544 against
+    # 159,596 kg); the former default 86.45 / 8.18 / 8.35 deg: 11.8 kPa with thrust -2 %
     from vehicles.loader import load_mission
     mis = load_mission("als")
-    x = np.array([89.3846, 6.1597, 6.2652]) * DEG      # X_BOUNDED
+    x = np.array([89.38232, 6.15996, 6.30833]) * DEG      # X_BOUNDED
     X = np.array([x, X_OPT])
     r = lfl_problem.evaluate(X)
     # the lofted design touches the flight-path bound (Earth-relative path past 90 deg, DesignProblem's penalty):
-    # measured 0.8 kg of penalty against the optimum's 1.1 t of mass traded; X_OPT none
+    # measured 0.5 kg of penalty against the optimum's 1.1 t of mass traded; X_OPT none
     assert np.all(r.status == 0) and r.flight_path_excess[1] == 0.0
     assert lfl_problem.flight_path_weight * r.flight_path_excess[0] < 5.0
     rd = lfl_problem.model.with_thrust_scale(mis.design_q_end_thrust_scale).run(lfl_problem.rows(X))

@@ -29,8 +29,9 @@ Convergence tests (any one stops the iteration, ``status`` says which):
 3. ``max_j |x_{k+1,j} - x_{k,j}| / s_j <= xtol`` (status 2);
 4. ``max_iter`` iterations or ``max_fev`` function evaluations (status 3, not converged);
 5. the line search found no decrease along the conjugate direction, then along steepest descent, then along
-   steepest descent from a central-difference gradient (status 4: the point is optimal to the resolution of the
-   difference gradient, or the objective is not smooth there).
+   steepest descent from a central-difference gradient, or (with ``f_noise`` > 0) ``STALL_ITERATIONS`` accepted
+   steps in a row were shorter than the difference step and gained less than ``f_noise`` (status 4: the point is
+   optimal to the resolution of the difference gradient, or the objective is not smooth there).
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ from flightsim.errors import InputError, check_finite
 
 GR = (3.0 - math.sqrt(5.0)) / 2.0     # 0.381966..., eq. 5.27
 GOLD = 2.0 - GR                      # 1.618..., expansion factor of eq. 5.26
+
+STALL_ITERATIONS = 10     # consecutive accepted steps below the difference step and the noise level: status 4
 
 STATUS_MESSAGES = {
     0: "converged: projected gradient below gtol",
@@ -250,6 +253,7 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
     status = 3
     since_restart = 0
     small_df = 0
+    stalled = 0
     failures = 0
     eta_guess = None
     it = 0
@@ -332,6 +336,13 @@ def minimize_cg(fun: Callable[[np.ndarray], np.ndarray], x0, lower=None, upper=N
         small_df = small_df + 1 if 2.0 * df <= ftol * (abs(fx_old) + abs(fx) + 1e-30) else 0
         if small_df >= 2:
             status = 1
+            break
+        # stalled: steps below the difference step that gain less than the noise level, STALL_ITERATIONS in a row
+        # (a start crawling against its resolution, e.g. the bounded design's second start at theta_f 80.01 deg:
+        # 190 iterations at |g| 760 with x unchanged in its 4th digit): no decrease the method can see (status 4)
+        stalled = stalled + 1 if (f_noise > 0.0 and fx_old - fx <= f_noise and dx <= ev.rel_step) else 0
+        if stalled >= STALL_ITERATIONS:
+            status = 4
             break
         if dx <= xtol:
             status = 2

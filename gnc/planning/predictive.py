@@ -985,7 +985,12 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                     p_st[0, _pk.S_UOUT] = 1.0
                     peg_init = True
                     t_upd = -1e30
-                if t - t_upd >= cf[C_PEGDT] - 1e-9:
+                # terminal rule: no update whose predicted time to go is shorter than the update period (the last
+                # update has t_go in [peg_dt, 2 peg_dt)): an update with t_go -> 0 steers the thrust far off the
+                # velocity for the last milliseconds (the linear-tangent law's lambda_dot grows as t_go shrinks), a
+                # jump in the objective each time the cut-off crosses an update time (2.6 kg over 2e-3 deg of
+                # theta_f at the bounded 0.6 x design, where the central-difference gradient then reads 3e4)
+                if t - t_upd >= cf[C_PEGDT] - 1e-9 and (t_upd < -1e29 or p_st[0, _pk.S_TCUT] - t >= cf[C_PEGDT]):
                     p_r[0, 0] = X
                     p_r[0, 1] = Y
                     p_r[0, 2] = Z
@@ -1224,6 +1229,14 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                 m_final = mp[0]
                 status = 0
                 break
+        if status == 0:
+            # Inserted: cut-off is at the time predicted by the last PEG update (t_go 1-2 update periods before
+            # it), which leaves a speed error of its prediction (0.01 m/s here; where the last update moves from one
+            # update time to the next it changes by that much). The speed left to (or past) the target, converted by
+            # the rocket equation with the last burn's exhaust speed (dm = -m dV / v_e), makes the on-orbit mass
+            # first-order insensitive to where the cut-off falls: the mass of a vehicle cut off at the target speed
+            vres = cf[C_VT] - math.sqrt(VX * VX + VY * VY + VZ * VZ)
+            m_final = m_final * math.exp(-vres / ve_last)
         if status != 0:
             # Not inserted: an "equivalent on-orbit mass" that ranks every failure below every insertion and
             # still improves as the end state gets closer to the target: the dry mass (all propellant removed)
@@ -1348,7 +1361,9 @@ class PlanarState:
 
 @dataclass(frozen=True)
 class PredictiveResult:
-    """on_orbit_mass_kg (N,), status (N,) (STATUS_NAMES), t_final_s (N,), v_residual_m_s (N,), t_kick_s (N,) the
+    """on_orbit_mass_kg (N,), status (N,) (STATUS_NAMES), t_final_s (N,), v_residual_m_s (N,) (inserted: the
+    target speed less the cut-off speed [m/s], by which on_orbit_mass_kg is corrected; not inserted: the velocity
+    to go of the equivalent mass), t_kick_s (N,) the
     kick duration flown (solved for rows given t_kick_s <= 0, see ``profile_rows``); flight_path_excess (N,)
     [rad^2 s]: integral over phase 3 of the squared excess of the Earth-relative flight-path angle over the model's
     ``gamma_max_rad`` (0 for a trajectory that never tilts back past it; the design's flyability constraint);
