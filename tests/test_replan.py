@@ -291,11 +291,15 @@ def test_wind_guard_keeps_the_strong_headwind_flight():
     pre-launch profile (radar knowledge: the truth below 8.8 km). Without the guard the prediction flies the
     pre-launch profile above, sees margin, lowers the limit to 2,000 psf-deg, and the flight is lost (the relief
     flattens the path in the strong headwind: Q at PEG engagement 10.5 against 3.5 kPa, the core runs dry before
-    the target). With the guard's wind the prediction flies that profile times 2.25 above and its mass rises with
-    the limit: under the structure's limit load as ceiling (what `flightsim replan` and the Monte Carlo fly) the
-    re-plan keeps 2,750 and the flight is the open-loop one; without the ceiling it raises the limit and carries
-    more (measured 2,903 psf-deg, +1.5 t). Judged from the final state: on the target orbit (README, re-planning:
-    the guard for headwinds above the design)."""
+    the target). With the guard the limit is kept (rule 3: no lowering in a headwind above the pre-launch one) and
+    the flight is the open-loop one. Judged from the final state: on the target orbit (README, re-planning: the
+    guard for headwinds above the design).
+
+    With the session-9 model (phase-3 pitch damping) the pre-launch prediction is 156,494 kg and the requirement at
+    60 s 156,331 kg; the guard's prediction at the current limit, 157,262 kg, meets it, so the least limit meeting
+    the pad is the current one with or without the ceiling (measured session 10). With the former model (pre-launch
+    158,369 kg, 157,659 kg required, 157,360 kg predicted at 2,750) the pad was missed and, without the ceiling, the
+    re-plan raised the limit to 2,903 psf-deg (+1.5 t); the no-lowering rule is what keeps the flight here."""
     from runs.commands.replan import fly_pair, prepare
     p = prepare(0.6, 1.35)
     assert p["qa_ceiling"] == pytest.approx(2750.0 * PSF_DEG, rel=1e-12)     # vehicles/als/vehicle.toml [structure]
@@ -303,15 +307,16 @@ def test_wind_guard_keeps_the_strong_headwind_flight():
     assert without.summary["reached_orbit"]
     e = fsw.events[0]
     assert e.accepted and e.state["measured_wind_scale"] == pytest.approx(1.35 / 0.6, rel=1e-6)
-    assert e.qalpha_new_Pa_rad == e.qalpha_old_Pa_rad and not e.pad_met
+    assert e.qalpha_new_Pa_rad == e.qalpha_old_Pa_rad
+    assert e.pad_met == (e.predicted_mass_kg >= e.required_mass_kg)
     assert s["reached_orbit"] and abs(s["insertion"]["speed_error_m_s"]) < 0.3
     assert s["on_orbit_mass_kg"] == pytest.approx(without.summary["on_orbit_mass_kg"], abs=1e-6)
-    # the guard's wind without the ceiling: the limit rises and the flight carries more than the open-loop one
+    # the guard's wind without the ceiling: the search may rise, but the pad is met at the current limit, the least
+    # limit meeting it: kept, the same flight
     _, (res1, s1, fsw1), _ = fly_pair(p, _cfg(latency_frames=1))
     e1 = fsw1.events[0]
-    assert e1.qalpha_new_Pa_rad > e1.qalpha_old_Pa_rad
-    assert s1["reached_orbit"] and abs(s1["insertion"]["speed_error_m_s"]) < 0.3
-    assert s1["on_orbit_mass_kg"] > without.summary["on_orbit_mass_kg"] + 500.0
+    assert e1.pad_met and e1.qalpha_new_Pa_rad == e1.qalpha_old_Pa_rad
+    assert s1["on_orbit_mass_kg"] == pytest.approx(without.summary["on_orbit_mass_kg"], abs=1e-6)
     # the same flight with the guard off: the limit is lowered and the flight does not reach orbit
     _, (res0, s0, fsw0), _ = fly_pair(p, _cfg(latency_frames=1, wind_guard=False, qa_ceiling=p["qa_ceiling"]))
     e0 = fsw0.events[0]
