@@ -186,3 +186,24 @@ def test_step_size_convergence(flights, profile):
     assert s["meco_s"] == pytest.approx(ref["meco_s"], abs=2e-3)
     for key, tol in TOL.items():
         assert abs(s["insertion"][key]) < tol, key
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_sideslip_after_peg_engagement_within_the_bound(built, flights, case):
+    """Issue 17's acceptance (peak sideslip after PEG engagement <= 3 deg, counted while Q >= 10 Pa; no gimbal
+    saturation) in every case, not only the nominal. Without a bound PEG's yaw steering out of the relative wind
+    grew the sideslip to 2.48 / 2.82 / 3.78 deg (thrust +2 % / nominal / thrust -2 %: the slower vehicle is still in
+    the air at 226 s). The flight software bounds it (``gnc.control.attitude.peg_sideslip_limit_s``, 2 deg while
+    Q_hat >= 10 Pa); what the truth may add to the commanded 2 deg: the attitude loop's overshoot as the direction
+    reaches the bound (PEG's first yaw nominally, its 30 deg pitch-up at 145-155 s with thrust -2 %: <= 0.16 deg,
+    measured 0.13-0.15), the roll error coupling through the angle of attack (sin(alpha) x roll error:
+    sin 32 deg x 0.33 deg = 0.17 deg in the thrust -2 % flight, which PEG pitches up 30 deg) and the frozen wind
+    estimate's cross component (0.4 m/s at 1.8 km/s: 0.014 deg), 0.35 deg in all; the law's share is checked to
+    that and the issue's 3 deg on top."""
+    from gnc.guidance.atmospheric import AtmosphericGuidanceConfig
+    s = flights[case].summary
+    b_cap = AtmosphericGuidanceConfig().peg_sideslip_max_rad / DEG
+    assert s["max_sideslip_after_peg_deg"] <= b_cap + 0.35, case
+    assert s["max_sideslip_after_peg_deg"] <= 3.0, case
+    lim = min(g.gimbal_limit_rad for g in built.vehicle.engine_groups) / DEG
+    assert s["max_gimbal_deg"] < 0.9 * lim, case

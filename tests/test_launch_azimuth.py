@@ -45,8 +45,11 @@ def test_other_headings_fly_to_the_same_orbit(sweep):
         assert s["insertion_ok"], k
         assert abs(s["insertion"]["inclination_error_deg"]) < 0.01, k
         assert abs(s["final_orbit"]["inclination_deg"] - mis.inclination_rad / DEG) < 0.01, k
-    # the cross-plane turn due south shows as the sideslip step at PEG engagement
-    assert out["south"]["max_sideslip_after_peg_deg"] > 3 * out[0.0]["max_sideslip_after_peg_deg"]
+    # the cross-plane turn due south (a 15 deg yaw at PEG engagement, 12.3 deg of sideslip at Q = 166 Pa with PEG's
+    # direction as it came) is held near the relative wind while the air loads the vehicle and phased in as Q falls
+    # (gnc.control.attitude.peg_sideslip_limit_s): the sideslip stays within issue 17's 3 deg at every heading
+    for k, s in out.items():
+        assert s["max_sideslip_after_peg_deg"] <= 3.0, k
 
 
 def test_cross_plane_speed_of_a_flight_in_the_plane():

@@ -64,3 +64,76 @@ def test_blend_starts_on_the_thrust_axis_and_turns_within_its_limits(step_deg):
     # then it follows the guidance
     blend_direction_s(p, s, DT, nav, onb, tgt, u)
     assert np.array_equal(u, tgt / np.linalg.norm(tgt))
+
+
+def _sideslip_along(u_I, C_BI, C_BN, v_air_N):
+    """The sideslip [rad] of the attitude flown along u_I (thrust axis on it, body y = unit(down x u) horizontal,
+    as ``attitude_errors_w`` commands it) in the air-relative velocity v_air_N (NED), from the definition
+    beta = asin(v . y_B / |v|)."""
+    u_N = C_BN.T @ (C_BI @ u_I)
+    y = np.cross([0.0, 0.0, 1.0], u_N)
+    y /= np.linalg.norm(y)
+    return math.asin(float(np.dot(v_air_N, y)) / float(np.linalg.norm(v_air_N)))
+
+
+def _messages(q_hat, v_N, wind):
+    from gnc.fsw import messages as MSG
+    # an attitude with the body frame turned from ECI and from NED (nothing axis-aligned)
+    def rot(ax, a):
+        c, s = math.cos(a), math.sin(a)
+        i, j = [(1, 2), (2, 0), (0, 1)][ax]
+        R = np.eye(3)
+        R[i, i], R[i, j], R[j, i], R[j, j] = c, s, -s, c
+        return R
+    nav = MSG.record(MSG.NAV)
+    nav.C_BI[:] = rot(2, 0.7) @ rot(1, -0.4) @ rot(0, 1.1)
+    nav.C_BN[:] = rot(0, 0.05) @ rot(1, 0.5) @ rot(2, -3.0)
+    nav.v_N[:] = v_N
+    est = MSG.record(MSG.EST)
+    est.q_hat = q_hat
+    est.wind[:] = wind
+    return nav, est
+
+
+@pytest.mark.parametrize("q_hat", [2300.0, 10.0, 5.0])
+@pytest.mark.parametrize("yaw_deg", [12.0, -4.0, 1.0])
+def test_peg_sideslip_limit_holds_the_bound_and_keeps_the_elevation(q_hat, yaw_deg):
+    """peg_sideslip_limit_s (issue 17.5, yaw steering phased in as Q falls): a direction yaw_deg out of the
+    relative wind's vertical plane is turned about the local vertical until the sideslip of the attitude flown along
+    it is the bound b_cap max(1, q_floor / Q_hat) exactly (from the definition beta = asin(v.y_B/|v|), not the
+    law's closed form; round-off ~1e-12 rad), its elevation unchanged, on the side it came from; within the bound
+    (here 1 deg of yaw anywhere, 4 deg below 10 Pa where the bound opens) it is left alone."""
+    from gnc.control.attitude import peg_sideslip_limit_s
+    b_cap, q_floor = 2.5 * DEG, 10.0
+    v_N, wind = np.array([-1700.0, -190.0, -520.0]), np.array([31.0, 4.0, 0.0])
+    nav, est = _messages(q_hat, v_N, wind)
+    v_air = v_N - wind
+    chi, gam = math.atan2(v_air[1], v_air[0]), math.atan2(-v_air[2], math.hypot(v_air[0], v_air[1]))
+    el = gam + 6.0 * DEG                                             # a direction above the velocity, yawed
+    psi = chi + yaw_deg * DEG
+    u_N = np.array([math.cos(el) * math.cos(psi), math.cos(el) * math.sin(psi), -math.sin(el)])
+    u_I = nav.C_BI.T @ (nav.C_BN @ u_N)
+    beta0 = _sideslip_along(u_I, nav.C_BI, nav.C_BN, v_air)
+    u = u_I.copy()
+    peg_sideslip_limit_s(b_cap, q_floor, nav, est, u)
+    beta = _sideslip_along(u, nav.C_BI, nav.C_BN, v_air)
+    b_max = b_cap * max(1.0, q_floor / q_hat)
+    assert np.linalg.norm(u) == pytest.approx(1.0, abs=1e-12)
+    u_N1 = nav.C_BN.T @ (nav.C_BI @ u)
+    assert u_N1[2] == pytest.approx(u_N[2], abs=1e-12)              # elevation kept
+    if abs(beta0) > b_max:
+        assert abs(beta) == pytest.approx(b_max, abs=1e-12)
+        assert math.copysign(1.0, beta) == math.copysign(1.0, beta0)
+    else:
+        assert np.array_equal(u, u_I)
+
+
+def test_peg_sideslip_limit_off_without_air():
+    """No bound (b_cap 0), no air (Q_hat 0, NaN) or a bound past 90 deg: the direction is PEG's own, bit for bit."""
+    from gnc.control.attitude import peg_sideslip_limit_s
+    u0 = np.array([0.6, 0.0, 0.8])
+    for b_cap, q in ((0.0, 600.0), (2.5 * DEG, 0.0), (2.5 * DEG, math.nan), (2.5 * DEG, 0.2)):
+        nav, est = _messages(q, np.array([-1700.0, -190.0, -520.0]), np.zeros(3))
+        u = u0.copy()
+        peg_sideslip_limit_s(b_cap, 10.0, nav, est, u)
+        assert np.array_equal(u, u0)

@@ -69,14 +69,16 @@ class AttitudeGains:
 CTRL_PARAMS = np.dtype([("K_N", "f8", (3,)), ("K_P", "f8", (3,)), ("K_I", "f8", (3,)), ("w_max", "f8", (3,)),
                         ("pt_t0", "f8"), ("pt_ramp", "f8"), ("pt_g", "i8"), ("pt_dpost", "f8"),
                         ("p4_thrust", "b1"), ("az", "f8"), ("u_rate", "f8"), ("u_acc", "f8"), ("ma_ff", "f8"),
-                        ("ma_tau", "f8"), ("caz", "f8"), ("saz", "f8")], align=True)
+                        ("ma_tau", "f8"), ("caz", "f8"), ("saz", "f8"), ("b4", "f8"), ("q4", "f8")], align=True)
 """Control parameters: gains per axis (roll, pitch, yaw), separation pre-trim (start [s], ramp [s], fixed group,
 post-separation deflection [rad]; start +inf: none), phase-4 pointing of the trimmed thrust axis (else body x),
 launch azimuth [rad] (the heading the attitude loop holds in phases 1-3); phase-4 engagement
 (``blend_direction_s``): limit of the turn rate of the commanded thrust direction [rad/s] and of its angular
 acceleration [rad/s^2] (inf: none); the aerodynamic-moment feed-forward of the pitch trim (``aero_trim_s``): its
 fraction (0: none) and the time constant of its low-pass [s]; the cosine and sine of the azimuth (``cos_sin_s``,
-the compiled functions of the frame: the same values it would compute every frame)."""
+the compiled functions of the frame: the same values it would compute every frame); the phase-4 sideslip bound
+of the guidance direction, b4 [rad] (0: none) and the dynamic pressure q4 [Pa] below which it opens
+(``peg_sideslip_limit_s``)."""
 
 
 @njit(**JIT)
@@ -102,18 +104,24 @@ in the record so that the compiled block allocates nothing per frame."""
 
 def control_params(gains: "AttitudeGains", azimuth_rad: float, pretrim: tuple = (), p4_thrust: bool = True,
                    u_rate_rad_s: float = 3.0 * math.pi / 180, u_acc_rad_s2: float = 2.0 * math.pi / 180,
-                   aero_ff: float = 0.0, aero_ff_tau_s: float = 0.1) -> np.ndarray:
+                   aero_ff: float = 0.0, aero_ff_tau_s: float = 0.1, peg_beta_max: float = 0.0,
+                   peg_beta_q_floor: float = 10.0) -> np.ndarray:
     """(1,) CTRL_PARAMS record. Arguments: gains the AttitudeGains; azimuth_rad the launch azimuth [rad]; pretrim
     () or the separation pre-trim (t_start_s, ramp_s, g_fix, delta_post_rad) of
     gnc.fsw.atmospheric_phases.separation_pretrim; p4_thrust: in phase 4 the trimmed thrust axis (True) or the body x axis
     (False) is turned onto the guidance direction; u_rate_rad_s, u_acc_rad_s2: turn-rate [rad/s] and
     angular-acceleration [rad/s^2] limits of the phase-4 direction flown (``blend_direction_s``; inf: none);
     aero_ff the fraction of the estimated aerodynamic pitch moment fed forward into the pitch trim in phases 1-3
-    (``aero_trim_s``; 0: the trim nulls the thrust moment only), aero_ff_tau_s its low-pass time constant [s]."""
+    (``aero_trim_s``; 0: the trim nulls the thrust moment only), aero_ff_tau_s its low-pass time constant [s];
+    peg_beta_max [rad] the phase-4 sideslip bound of the guidance direction (``peg_sideslip_limit_s``; 0: none) and
+    peg_beta_q_floor [Pa] the dynamic pressure below which it opens as peg_beta_max q_floor / Q."""
     check_range("aero_ff", aero_ff, 0.0, 1.0)
+    check_range("peg_beta_max", peg_beta_max, 0.0, math.pi / 2)
+    check_range("peg_beta_q_floor", peg_beta_q_floor, 0.0, 1e5)
     check_range("aero_ff_tau_s", aero_ff_tau_s, 0.0, 10.0)
     p = np.zeros(1, CTRL_PARAMS)
     p["ma_ff"], p["ma_tau"] = aero_ff, aero_ff_tau_s
+    p["b4"], p["q4"] = peg_beta_max, peg_beta_q_floor
     p["u_rate"], p["u_acc"] = u_rate_rad_s, u_acc_rad_s2
     p["az"] = azimuth_rad
     p["caz"], p["saz"] = cos_sin_s(float(azimuth_rad))
@@ -704,10 +712,73 @@ def blend_direction_s(p, s, dt, nav, onb, u_tgt, u_out):
 
 
 @njit(**JIT)
+def peg_sideslip_limit_s(b_cap, q_floor, nav, est, u):
+    """Yaw steering phased in as Q falls (phase 4): the guidance direction u (3,) (ECI unit vector) turned about
+    the local vertical, in place, so that the sideslip of the attitude flown along it (trimmed thrust axis on u,
+    body y horizontal: ``attitude_errors_w``) obeys ``|beta| <= b_cap max(1, q_floor / Q_hat)``; its elevation is
+    kept.
+
+    Why: PEG's direction leaves the air-relative velocity's vertical plane at engagement by about 2 deg in yaw (the
+    target plane and the Earth's rotation) and then yaws further at ~0.03 deg/s; the angle between them is the
+    sideslip, which grew until Q fell below 10 Pa (2.8 deg nominally at 183 s, 3.8 deg with thrust -2 % at 226 s,
+    where the slower vehicle is still in the air). With the bound the yaw out of the relative wind is clipped to
+    b_cap while the air loads the vehicle and released as Q falls below q_floor (the bound grows as 1/Q_hat, so
+    the yaw is phased in continuously); PEG steers on from the state it meets. The lateral load at the bound is
+    Q b_cap: 2 deg at the 2.3 kPa of the thrust -2 % flight's engagement is 4,700 Pa deg (98 psf-deg), 3.6 % of
+    the 2,750 psf-deg Q-alpha limit.
+
+    Exact for the commanded attitude: with body y = unit(down x u) horizontal, ``sin beta = cos(gamma) sin(chi -
+    psi_u)`` (chi, gamma the heading and flight-path angle of the air-relative velocity v_N - wind, psi_u the
+    heading of u), so the heading difference is clipped to ``asin(sin(beta_max) / cos(gamma))``.
+
+    Arguments: b_cap the bound [rad] (<= 0: none), q_floor [Pa]; nav (C_BI, C_BN, v_N), est (q_hat, wind) the
+    messages; u (3,) the direction, updated."""
+    q = est.q_hat
+    if not (b_cap > 0.0 and q > 0.0 and math.isfinite(q)):
+        return
+    b_max = b_cap * max(1.0, q_floor / q)
+    if b_max >= 0.5 * math.pi:
+        return
+    v0, v1, v2 = nav.v_N[0] - est.wind[0], nav.v_N[1] - est.wind[1], nav.v_N[2] - est.wind[2]
+    vh = math.sqrt(v0 * v0 + v1 * v1)
+    V = math.sqrt(vh * vh + v2 * v2)
+    if not (vh > 1.0):
+        return
+    s_lim = math.sin(b_max) * V / vh
+    if s_lim >= 1.0:
+        return
+    d_max = math.asin(s_lim)
+    C = nav.C_BI
+    CBN = nav.C_BN
+    eb0 = C[0, 0] * u[0] + C[0, 1] * u[1] + C[0, 2] * u[2]
+    eb1 = C[1, 0] * u[0] + C[1, 1] * u[1] + C[1, 2] * u[2]
+    eb2 = C[2, 0] * u[0] + C[2, 1] * u[1] + C[2, 2] * u[2]
+    n0 = CBN[0, 0] * eb0 + CBN[1, 0] * eb1 + CBN[2, 0] * eb2
+    n1 = CBN[0, 1] * eb0 + CBN[1, 1] * eb1 + CBN[2, 1] * eb2
+    n2 = CBN[0, 2] * eb0 + CBN[1, 2] * eb1 + CBN[2, 2] * eb2
+    h = math.sqrt(n0 * n0 + n1 * n1)
+    if h < 1e-9:
+        return
+    chi = math.atan2(v1, v0)
+    d = math.atan2(n1, n0) - chi
+    d = math.atan2(math.sin(d), math.cos(d))
+    if abs(d) <= d_max:
+        return
+    psi = chi + (d_max if d > 0 else -d_max)
+    n0, n1 = h * math.cos(psi), h * math.sin(psi)
+    eb0 = CBN[0, 0] * n0 + CBN[0, 1] * n1 + CBN[0, 2] * n2
+    eb1 = CBN[1, 0] * n0 + CBN[1, 1] * n1 + CBN[1, 2] * n2
+    eb2 = CBN[2, 0] * n0 + CBN[2, 1] * n1 + CBN[2, 2] * n2
+    for k in range(3):
+        u[k] = C[0, k] * eb0 + C[1, k] * eb1 + C[2, k] * eb2
+
+
+@njit(**JIT)
 def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
     """Control block: attitude errors from the guidance command (``attitude_errors_s``), then ``control_law``
-    with the modelled thrust and the scheduled inertia; in phase 4 the guidance direction is first rate-limited
-    from the phase-3 command (``blend_direction_s``). Returns ``(delta_trim [rad], pitch saturated)``.
+    with the modelled thrust and the scheduled inertia; in phase 4 the guidance direction is first held near the
+    relative wind while Q is up (``peg_sideslip_limit_s``) and rate-limited from the phase-3 command
+    (``blend_direction_s``). Returns ``(delta_trim [rad], pitch saturated)``.
 
     Block arguments: p the (1,) CTRL_PARAMS record; s this run's CTRL_STATE record (integ (3,) [rad s], the
     phase-4 direction flown), updated; tab the onboard tables (pack_onboard: the engine groups' geometry, cant and
@@ -715,6 +786,8 @@ def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
     (gnc.fsw.messages; cmd.u_I is replaced by the direction flown); delta_out (G,2) the commanded deflections [rad],
     written.
     """
+    if cmd.steer_dir and p.b4 > 0.0:
+        peg_sideslip_limit_s(p.b4, p.q4, nav, est, cmd.u_I)
     if cmd.steer_dir and p.u_rate < math.inf:
         u = s.sc_u
         blend_direction_s(p, s, dt, nav, onb, cmd.u_I, u)

@@ -200,7 +200,9 @@ class AscentFlightSoftware:
                                control_params(self.gains, self.az, self.separation_pretrim,
                                               self.phase4_pointing == "thrust",
                                               aero_ff=self.guidance.aero_moment_ff,
-                                              aero_ff_tau_s=self.guidance.aero_moment_ff_tau_s))
+                                              aero_ff_tau_s=self.guidance.aero_moment_ff_tau_s,
+                                              peg_beta_max=self.guidance.peg_sideslip_max_rad,
+                                              peg_beta_q_floor=self.guidance.peg_sideslip_q_floor_pa))
         self._up = np.ascontiguousarray(np.asarray(self.block_params if len(self.block_params) else (0.0,), float))
         if self.blocks or self.backend == "python":
             self._pre, self._post, self._frame = FK.make_frame(python=self.backend == "python", **self.blocks)

@@ -671,8 +671,14 @@ class AtmosphericGuidanceConfig:
     lag's constant residual tau dM/dt on a moment ramp). rate_damping_model: the body-rate estimator's predicted
     angular acceleration includes the onboard model's aerodynamic rate damping (``gnc.navigation.filters.estimate``,
     ``OnboardModel.damp``; default True since session 9; without it the estimate ran 0.025-0.05 deg/s below the
-    true pitch rate at 20-60 s on the A.L.S.). These defaults are the tracking set ``TRACKING``; ``STEP_LAW`` gives
-    the former law.
+    true pitch rate at 20-60 s on the A.L.S.). peg_sideslip_max_rad [rad], peg_sideslip_q_floor_pa [Pa]: phase
+    4's yaw out of the relative wind is bounded while the air loads the vehicle and phased in as Q falls: PEG's
+    direction is turned about the local vertical so that the sideslip of the attitude flown along it stays within
+    ``peg_sideslip_max_rad max(1, q_floor / Q_hat)`` (``gnc.control.attitude.peg_sideslip_limit_s``; default 2 deg
+    and 10 Pa, the Q floor of the sideslip counted after PEG engagement; 0: PEG's direction as it comes. Without it
+    the sideslip grew with PEG's yaw steering to 3.8 deg at Q = 21 Pa in the thrust -2 % flight; with it the four
+    acceptance cases keep <= 2.13 deg for 1-17 kg of on-orbit mass, README closed-loop ascent). These
+    defaults are the tracking set ``TRACKING``; ``STEP_LAW`` gives the former law.
     """
 
     h_rise_m: float = 400.0 * K.FT
@@ -707,6 +713,8 @@ class AtmosphericGuidanceConfig:
     aero_moment_ff: float = 1.0
     aero_moment_ff_tau_s: float = 0.5
     rate_damping_model: bool = True
+    peg_sideslip_max_rad: float = 2.0 * K.DEG
+    peg_sideslip_q_floor_pa: float = 10.0
 
     def __post_init__(self):
         check_range("guidance.h_rise_m", self.h_rise_m, 0.0, 5000.0)
@@ -737,6 +745,8 @@ class AtmosphericGuidanceConfig:
         check_range("guidance.sep_blend_s", self.sep_blend_s, 0.0, 60.0)
         check_range("guidance.aero_moment_ff", self.aero_moment_ff, 0.0, 1.0)
         check_range("guidance.aero_moment_ff_tau_s", self.aero_moment_ff_tau_s, 0.0, 10.0)
+        check_range("guidance.peg_sideslip_max_rad", self.peg_sideslip_max_rad, 0.0, math.pi / 2)
+        check_range("guidance.peg_sideslip_q_floor_pa", self.peg_sideslip_q_floor_pa, 0.0, 1e5)
         rb = tuple(self.relief_steer_error_rad)
         if len(rb) != 2 or not (0.0 < rb[0] <= rb[1]) or (math.isinf(rb[0]) != math.isinf(rb[1])):
             raise InputError("guidance.relief_steer_error_rad", self.relief_steer_error_rad,
@@ -744,7 +754,7 @@ class AtmosphericGuidanceConfig:
 
 
 TRACKING = dict(kick_blend_s=4.0, sep_blend_s=10.0, tracking_ff=True, aero_moment_ff=1.0, aero_moment_ff_tau_s=0.5,
-                rate_damping_model=True)
+                rate_damping_model=True, peg_sideslip_max_rad=2.0 * K.DEG)
 """The tracking set of the flight software (issue 20), the DEFAULT of ``AtmosphericGuidanceConfig`` since session 8:
 the blended kick end (4 s) and separation-cap entry (10 s), shared with the predictive model (which reads them from
 ``AtmosphericGuidanceConfig``'s defaults, one source), the acceleration, wind-angle and alpha-lag feed-forwards and
@@ -752,11 +762,13 @@ the aerodynamic-moment trim. Measured on ``flightsim design --wind-scale 0.6 --q
 trajectory design): the 6DOF flying the design within 0.55 % of the prediction, against 1.12 % with ``STEP_LAW``.
 The mission's default shape is designed with it (vehicles/als/mission.toml [guidance])."""
 
-STEP_LAW = dict(kick_blend_s=0.0, sep_blend_s=0.0, tracking_ff=False, aero_moment_ff=0.0, rate_damping_model=False)
+STEP_LAW = dict(kick_blend_s=0.0, sep_blend_s=0.0, tracking_ff=False, aero_moment_ff=0.0, rate_damping_model=False,
+                peg_sideslip_max_rad=0.0)
 """The former law (the default before session 8), kept as an option (``flightsim design --step-law``,
 ``guidance_overrides=STEP_LAW``): the kick end and the separation cap entered as steps, no feed-forward of the
 commanded acceleration, the wind angle's rate or the alpha filter's lag, the trim nulling the thrust moment only,
-the rate estimator without the aerodynamic damping (the stories found with this law fly as they were found).
+the rate estimator without the aerodynamic damping, PEG's direction not held near the relative wind (the stories
+found with this law fly as they were found).
 The mission's default shape was not designed for it: with it that shape is off its optimum."""
 
 
