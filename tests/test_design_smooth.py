@@ -245,28 +245,29 @@ def test_q_end_bound(lfl_problem):
 
 def test_mission_default_shape_trades_mass_for_a_low_engagement_q(lfl_problem):
     # the bounded design: the optimum of `flightsim design --wind-scale 0.6 --qalpha-limit 2750` with the mission's
-    # bound on Q at the end of phase 3 (PEG engagement) for the vehicle with thrust -2 % (design_q_end_max 60 psf =
-    # 2,873 Pa, design_q_end_thrust_scale 0.98), X_BOUNDED below (session 9's model with session 10's PEG terminal
-    # rule, the reserve at its 0 lb fixed point: 158,544 kg predicted, converged 2.4e5 -> 3.9; 6DOF 158,208 kg). The
-    # mission file's default shape (vehicles/als/mission.toml [guidance], tagged DESIGNED, 89.43 / 6.28 / 5.95 deg)
-    # was designed with the model before session 9's phase-3 damping and blend terms (157,075 kg in this model).
-    # Against the unbounded optimum X_OPT (whose flatter path reaches PEG engagement at high Q with thrust -2 %) the
-    # bounded design gives up mass for a lofted path: measured Q_end with thrust -2 % 2,898 Pa (on the bound; the
-    # quadratic penalty leaves it 25 Pa above) against X_OPT's 22.4 kPa (whose core then runs dry before insertion
-    # in the model), and nominally 535 Pa against 993 Pa, for 0.66 % of the on-orbit mass (158,544 against
-    # 159,596 kg); the former default 86.45 / 8.18 / 8.35 deg: 11.8 kPa with thrust -2 %
+    # bound on Q at the end of phase 3 (PEG engagement) for the vehicle with thrust -2 % (design_q_end_max 30 psf =
+    # 1,436 Pa, design_q_end_thrust_scale 0.98), X_BOUNDED below = the mission file's default shape
+    # (vehicles/als/mission.toml [guidance], tagged DESIGNED; session 10: 157,205 kg predicted, converged 6.7e5 -> 35;
+    # 6DOF 156,757 kg). With session 9's 60 psf bound the optimum on this model was 89.382 / 6.160 / 6.308 deg
+    # (158,544 kg), whose thrust -2 % flight in the full headwind engages PEG at 5.8 kPa and runs dry (README,
+    # trajectory design). Against the unbounded optimum X_OPT (whose flatter path reaches PEG engagement at high Q
+    # with thrust -2 %) the bounded design gives up mass for a lofted path: measured Q_end with thrust -2 % 1,531 Pa
+    # (on the bound; the quadratic penalty leaves it 95 Pa above) against X_OPT's 22.4 kPa (whose core then runs dry
+    # before insertion in the model), and nominally 364 Pa against 993 Pa, for 1.50 % of the on-orbit mass (157,205
+    # against 159,596 kg); the former default 86.45 / 8.18 / 8.35 deg: 11.8 kPa with thrust -2 %
     from vehicles.loader import load_mission
     mis = load_mission("als")
-    x = np.array([89.38232, 6.15996, 6.30833]) * DEG      # X_BOUNDED
+    x = np.array([89.39854, 6.40546, 4.06940]) * DEG      # X_BOUNDED
     X = np.array([x, X_OPT])
     r = lfl_problem.evaluate(X)
     # the lofted design touches the flight-path bound (Earth-relative path past 90 deg, DesignProblem's penalty):
-    # measured 0.5 kg of penalty against the optimum's 1.1 t of mass traded; X_OPT none
+    # measured 1.9 kg of penalty against the optimum's 2.4 t of mass traded; X_OPT none
     assert np.all(r.status == 0) and r.flight_path_excess[1] == 0.0
     assert lfl_problem.flight_path_weight * r.flight_path_excess[0] < 5.0
     rd = lfl_problem.model.with_thrust_scale(mis.design_q_end_thrust_scale).run(lfl_problem.rows(X))
-    # the bound holds to the penalty's give (w = 1e-2 per Pa^2 against dm/dQ_end: 25 Pa measured; 100 Pa allowed)
+    # the bound holds to the penalty's give (w = 1e-2 per Pa^2 against dm/dQ_end ~ 1.9 kg/Pa: 95 Pa measured at this
+    # bound, 25 Pa at 60 psf; 100 Pa allowed)
     assert abs(rd.q_end_Pa[0] - mis.design_q_end_max_Pa) < 100.0
     assert rd.q_end_Pa[1] > 2.0 * rd.q_end_Pa[0]
     assert r.q_end_Pa[0] < 0.7 * r.q_end_Pa[1]
-    assert 0.99 * r.on_orbit_mass_kg[1] < r.on_orbit_mass_kg[0] < r.on_orbit_mass_kg[1]
+    assert 0.98 * r.on_orbit_mass_kg[1] < r.on_orbit_mass_kg[0] < r.on_orbit_mass_kg[1]

@@ -35,7 +35,7 @@ def add_arguments(p):
     p.add_argument("--shape", choices=("bucket", "new_alpha"), default="bucket", help="trajectory shape")
     p.add_argument("--q-end-max", type=float, default=None,
                    help="bound on the dynamic pressure at the end of phase 3 in the design wind [psf] (flyability in "
-                        "stronger winds; default: the mission's design_q_end_max, 60 psf for the A.L.S.)"),
+                        "stronger winds; default: the mission's design_q_end_max, 30 psf for the A.L.S.)"),
     p.add_argument("--q-end-thrust-scale", type=float, default=None,
                    help="the --q-end-max bound holds for the vehicle with every engine's thrust times this (a "
                         "dispersed case, e.g. 0.98; default: the mission's design_q_end_thrust_scale, 0.98 for the "
