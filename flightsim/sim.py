@@ -17,6 +17,7 @@ Time is never accumulated in floating point: it is always ``k * dt`` with k an i
 from __future__ import annotations
 
 import math
+import sys
 import time as _time
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -618,9 +619,8 @@ class Simulation:
         eng = self._compiled_engine(fsw, sens, n)
         if eng is not None:
             # the compiled loop writes every record row (NaN for the runs that had stopped): uninitialised arrays,
-            # whose pages past the last record are never touched
-            rec_x = np.empty((n, n_rec, xcols.size))
-            rec_y = np.empty((n, n_rec, ycols.size))
+            # whose pages past the last record are never touched (the previous run's when nothing holds them)
+            rec_x, rec_y = self._record_arrays(n, n_rec, xcols.size, ycols.size)
         else:
             rec_x = np.full((n, n_rec, self.nx), np.nan)
             rec_y = np.full((n, n_rec, K.NY), np.nan)
@@ -630,6 +630,7 @@ class Simulation:
             k, rec_i, rec_t, rec_x, rec_y, tele = self._run_compiled(
                 eng, kst, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, args_tail, out_tail, rec_t, rec_x,
                 rec_y, events, t_end, progress, xcols, ycols)
+            self._rec_spare = (rec_x, rec_y)      # reused by the next run once this one's result is gone
             n_alive = 0
         else:
             # outputs at t = 0, first commands
@@ -704,6 +705,31 @@ class Simulation:
         return SimResult(rec_t[:rec_i].copy(), rx, ry, tuple(self.state_names[c] for c in xcols), tele,
                          status, reason, t_end, tuple(events), disc[:, 2].copy(),
                          _time.perf_counter() - wall0, x.copy(), tuple(K.Y_NAMES[c] for c in ycols))
+
+    def _record_arrays(self, n, n_rec, nxc, nyc):
+        """Uninitialised record arrays (n, n_rec, nxc) and (n, n_rec, nyc) for the compiled loop: the previous
+        run's if their shapes agree and nothing else holds them any more (its SimResult and every view of its
+        records gone: a view keeps a reference to the array it was taken from), else new ones. Reuse spares the
+        page faults and the kernel's zeroing of memory touched for the first time: a Monte Carlo batch of 125
+        writes 120-170 MB of records, and that first touch was about 8 % of a worker's CPU (perf, tenth
+        session). The contents never carry over: the loop writes every row it returns. Between runs the spare
+        costs the memory of one run's records (the run's result, while kept, holds them anyway)."""
+        spare = self.__dict__.pop("_rec_spare", None)
+        if spare is not None:
+            a, b = spare
+            del spare
+            # references: the name here and getrefcount's argument; one more is a result or view still alive
+            if (a.shape == (n, n_rec, nxc) and b.shape == (n, n_rec, nyc) and sys.getrefcount(a) == 2
+                    and sys.getrefcount(b) == 2):
+                return a, b
+            del a, b
+        return np.empty((n, n_rec, nxc)), np.empty((n, n_rec, nyc))
+
+    def __getstate__(self):
+        """Pickled without the spare record arrays (``_record_arrays``)."""
+        d = dict(self.__dict__)
+        d.pop("_rec_spare", None)
+        return d
 
     def _record_columns(self, record):
         """(state columns, output columns) to record, int64 arrays, from the channel names (None: all)."""

@@ -6,7 +6,21 @@ import math
 
 from numba import njit
 
-JIT = dict(cache=True, nogil=True, fastmath=False)
+# The compiled flight-software blocks (navigation, onboard model, air data, estimators, guidance, control and the
+# frame that calls them; every file names its JIT from this) and these helpers: without numba's reference-counting
+# runtime (_nrt=False) and with numpy's error model. Measured (perf, one Monte Carlo batch in one process, issue
+# 16, tenth session): the atomic increfs and decrefs of the arrays and array views the blocks pass each other
+# (q_BI[i], delta_out[i], the records' array fields, ...) were about 12 % of a worker's CPU. Without the runtime a
+# block cannot allocate (the few that do, wrappers for tests and the Python path, keep ALLOC_JIT) and must not
+# return an array (every block returns scalars or writes into arrays it was given). numpy's error model: a float
+# division by zero gives inf/nan (caught by the executive's non-finite-command stop) instead of raising, so a
+# division needs no check and branch; where no division by zero happens (every flight so far), the arithmetic is
+# the same IEEE operations: results are bit-identical (1,000-run Monte Carlo and nominal ascent compared). As the
+# 6DOF kernel (flightsim.kernel.KJIT). Not fastmath: reassociation would change results.
+BLOCK_JIT = dict(cache=True, nogil=True, fastmath=False, error_model="numpy", _nrt=False)
+# compiled functions that allocate (their arrays need the runtime)
+ALLOC_JIT = dict(cache=True, nogil=True, fastmath=False)
+JIT = dict(BLOCK_JIT)
 
 
 @njit(**JIT)

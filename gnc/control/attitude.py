@@ -36,9 +36,9 @@ from numba import njit
 
 from flightsim.errors import check_range
 from gnc.fsw.messages import G_MAX
-from gnc.scalar import clip as _clip, lowpass_rate as _lowpass_rate, sign as _sign
+from gnc.scalar import ALLOC_JIT, BLOCK_JIT, clip as _clip, lowpass_rate as _lowpass_rate, sign as _sign
 
-JIT = dict(cache=True, nogil=True, fastmath=False)
+JIT = dict(BLOCK_JIT)   # no reference counting, no division checks: gnc.scalar.BLOCK_JIT
 
 
 @dataclass(frozen=True)
@@ -319,7 +319,7 @@ def allocate_solve_w(T, dx, dy, dz, ep, G, Mx, My, Mz, u, w, e_l, ce, se):
         u[a, 1] = T[a] * (-dz[a] * w[30] + dx[a] * w[32])
 
 
-@njit(**JIT)
+@njit(**ALLOC_JIT)
 def allocate_s(T, dx, dy, dz, ep, G, Mx, My, Mz, u):
     """``allocate_w`` with its own scratch: T, dx, dy, dz, ep, G, Mx, My, Mz, u as there (u (G,2) written;
     returns the number of axes with authority)."""
@@ -468,7 +468,7 @@ def yaw_relief_step_s(s, cmd, e_yaw, dt):
     return s.yr, s.yr_w
 
 
-@njit(**JIT)
+@njit(**ALLOC_JIT)
 def attitude_errors_s(nav, onb, cmd, az, p4_thrust):
     """``attitude_errors_w`` with its own 3x3 scratch: nav, onb, cmd, az, p4_thrust as there; returns the roll,
     pitch and yaw errors [rad]."""
@@ -528,7 +528,7 @@ def attitude_errors_w(nav, onb, cmd, az, p4_thrust, K, caz=math.nan, saz=0.0):
     return rotvec_s(CBN, K)
 
 
-@njit(**JIT)
+@njit(**ALLOC_JIT)
 def control_law(p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0, J1, J2, wh, delta_out, dy_,
                 gr_, w_ff_yaw=0.0, Jxz=0.0, M_ff=0.0):
     """``control_law_w`` with its own scratch: p, s, limit, ts, dt, e0, e1, e2_, w_ff, T, dxg, dzg, cant, G, J0,

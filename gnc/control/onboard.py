@@ -21,7 +21,7 @@ from flightsim.tablecache import disk_cached
 from flightsim.vehicle import VehicleModel
 from gnc.control.attitude import pitch_trim_s
 from gnc.fsw.messages import G_MAX
-from gnc.scalar import clip as _clip
+from gnc.scalar import BLOCK_JIT, clip as _clip
 
 def _monotonic_part(a):
     """(S, mach, alpha, CN, xcp) restricted to the angles of attack over which CN increases at every Mach number
@@ -240,7 +240,7 @@ class OnboardModel:
                          for x, a in zip(np.atleast_1d(mach), np.atleast_1d(alpha))])
 
 
-JIT = dict(cache=True, nogil=True, fastmath=False)
+JIT = dict(BLOCK_JIT)   # no reference counting, no division checks: gnc.scalar.BLOCK_JIT
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -285,6 +285,7 @@ class CompiledLoop:
         self.atm, self.full, self.sensors, self.monitor = atm, full, sensors, monitor
         self.p4 = full.peg4 if full is not None else None
         self._new_peg_events = False
+        self._light_want = None
 
     @classmethod
     def for_flight_software(cls, atm, full, sensors, monitor=None) -> "CompiledLoop | None":
@@ -397,13 +398,17 @@ class CompiledLoop:
             xcols = np.arange(x.shape[1], dtype=np.int64)
         if ycols is None:
             ycols = np.arange(y.shape[1], dtype=np.int64)
+        # the output channels' want_y, once per record (a flight returns here a few hundred times)
+        lw = self._light_want
+        if lw is None or lw[0] is not ycols:
+            lw = self._light_want = (ycols, K.light_want(ycols))
         atm, s = self.atm, self.sensors
         if self.sens_kind == SENS_PLATFORM:
             sens = (*s.compiled_form(), s._blk if s._noisy else s._noblk)
         else:
             sens = self._sens
         _frames(ctl, fl, self.est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, karg, oarg, rec_t, rec_x,
-                rec_y, xcols, ycols, K.light_want(ycols), rec_tel, self.tel_src, bad, stop_new, self.src,
+                rec_y, xcols, ycols, lw[1], rec_tel, self.tel_src, bad, stop_new, self.src,
                 self.sens_kind, *sens, self.q_m, self.dv_m,
                 self.dth_m, self.tq, self.tdv, self.tdth, self.dl_m, self.on_m, atm._P, atm._S, atm._M, atm.tables,
                 atm._up, atm._ux, atm._delta, atm._on_all, atm._tele, atm._ext, atm._uext, self.prof_t, self.prof_p,

@@ -24,8 +24,9 @@ from gnc.guidance.atmospheric import hold_attitude, phase_logic, rise_and_kick, 
 from gnc.navigation.airdata import air_data as _air_data
 from gnc.navigation.filters import estimate as _estimate
 from gnc.navigation.strapdown import navigate as _navigate
+from gnc.scalar import BLOCK_JIT
 
-JIT = dict(cache=True, nogil=True, fastmath=False)
+JIT = dict(BLOCK_JIT)   # no reference counting, no division checks: gnc.scalar.BLOCK_JIT
 
 FswParams = namedtuple("FswParams", "nav onb air est guid ctl")
 """(1,) parameter records of each block."""

@@ -40,7 +40,7 @@ from numba import njit
 
 from flightsim import constants as K
 from flightsim.errors import InputError, check_positive, check_range
-from gnc.scalar import clip as _clip, lowpass_rate as _lowpass_rate, sign as _sign
+from gnc.scalar import BLOCK_JIT, clip as _clip, lowpass_rate as _lowpass_rate, sign as _sign
 
 PHASE_RISE, PHASE_KICK, PHASE_STEER, PHASE_DONE = 1, 2, 3, 4
 
@@ -48,7 +48,7 @@ PHASE_RISE, PHASE_KICK, PHASE_STEER, PHASE_DONE = 1, 2, 3, 4
 # ----------------------------------------------------------------------------------------------------------------
 # the blocks: scalar compiled laws (one source; the batched functions and AtmosphericGuidance call them)
 # ----------------------------------------------------------------------------------------------------------------
-JIT = dict(cache=True, nogil=True, fastmath=False)
+JIT = dict(BLOCK_JIT)   # no reference counting, no division checks: gnc.scalar.BLOCK_JIT
 
 GUID_PARAMS = np.dtype([
     ("h_rise", "f8"), ("th0", "f8"), ("thf", "f8"), ("T_kick", "f8"),

@@ -24,9 +24,9 @@ import numpy as np
 from numba import njit
 
 from gnc.control.onboard import alpha_from_cn_s
-from gnc.scalar import clip as _clip
+from gnc.scalar import BLOCK_JIT, clip as _clip
 
-JIT = dict(cache=True, nogil=True, fastmath=False)
+JIT = dict(BLOCK_JIT)   # no reference counting, no division checks: gnc.scalar.BLOCK_JIT
 
 AIR_PARAMS = np.dtype([("v_min", "f8"), ("q_min", "f8"), ("ud_min", "f8"), ("wind_max", "f8"), ("n_iter", "i8"),
                        ("stage_hold", "f8")], align=True)

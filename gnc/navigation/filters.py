@@ -23,8 +23,9 @@ import numpy as np
 from numba import njit
 
 from flightsim.errors import check_positive, check_range
+from gnc.scalar import BLOCK_JIT
 
-JIT = dict(cache=True, nogil=True, fastmath=False)
+JIT = dict(BLOCK_JIT)   # no reference counting, no division checks: gnc.scalar.BLOCK_JIT
 
 
 # ----------------------------------------------------------------------------------------------------------------

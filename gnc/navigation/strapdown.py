@@ -25,6 +25,7 @@ from flightsim.frames import dcm_from_quat_s
 from flightsim.errors import check_range
 # the frames conventions of the truth side (flightsim.frames) are the flight software's too
 from flightsim.frames import dcm_from_euler321, dcm_from_quat, euler321_from_dcm  # noqa: F401
+from gnc.scalar import BLOCK_JIT
 
 
 @dataclass(frozen=True)
@@ -76,7 +77,7 @@ class LaunchSite:
                          (Nn * (1.0 - earth.e2) + self.alt_m) * sl])
 
 
-JIT = dict(cache=True, nogil=True, fastmath=False)
+JIT = dict(BLOCK_JIT)   # no reference counting, no division checks: gnc.scalar.BLOCK_JIT
 
 NAV_PARAMS = np.dtype([("a", "f8"), ("e2", "f8"), ("f", "f8"), ("mu", "f8"), ("j2", "f8"), ("omega", "f8"),
                        ("caz", "f8"), ("saz", "f8"), ("alt0", "f8")], align=True)
