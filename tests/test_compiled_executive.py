@@ -127,6 +127,36 @@ def test_recorded_channels_are_columns_of_the_full_record(nominal):
         _fly(nominal, "compiled", t_final=1.0, record=("mass_kg", "no_such_channel"))
 
 
+def test_record_arrays_are_reused_only_when_nothing_holds_them(nominal):
+    """Simulation._record_arrays: a second run of the same simulation while the first result is alive writes
+    into new record arrays (the first result stays as it was, bit for bit); once the result and every view of it
+    are gone the next run of the same shape writes into the same memory, and its result equals the first flight
+    bit for bit (the loop writes every row it returns, so nothing carries over). Fails if a live result were
+    overwritten (the first check) or if the reuse carried stale rows into a result (the last)."""
+    from runs.wiring.ascent import flight_software
+    b, setup, prof = nominal
+    sim = Simulation(b.vehicle, b.earth, wind=b.w_flight, dt=setup.dt, fsw_dt=b.mission.gnc_dt_s,
+                     flight_software=flight_software(b, setup, prof), record_dt=0.1, executive="compiled")
+
+    def run():
+        return sim.run(b.ic, 20.0, multipliers={"thrust": setup.thrust_scale})
+    r1 = run()
+    x1, y1 = r1.x.copy(), r1.y.copy()
+    r2 = run()
+    assert not np.shares_memory(r1.x, r2.x) and not np.shares_memory(r1.y, r2.y)
+    assert np.array_equal(r1.x, x1, equal_nan=True) and np.array_equal(r1.y, y1, equal_nan=True)
+    assert np.array_equal(r2.x, x1, equal_nan=True) and np.array_equal(r2.y, y1, equal_nan=True)
+    alt = r2["alt_m"]            # a view keeps the arrays from reuse
+    del r2
+    r3 = run()
+    assert not np.shares_memory(alt, r3.y)
+    p3 = (r3.x.__array_interface__["data"][0], r3.y.__array_interface__["data"][0])
+    del alt, r3
+    r4 = run()
+    assert (r4.x.__array_interface__["data"][0], r4.y.__array_interface__["data"][0]) == p3
+    assert np.array_equal(r4.x, x1, equal_nan=True) and np.array_equal(r4.y, y1, equal_nan=True)
+
+
 def test_light_outputs_are_the_full_outputs_columns():
     """The derivative with want_y = 2 (flightsim.kernel's outputs_of with light=True) writes exactly the Y_LIGHT
     channels, bit for bit those of the full evaluation (want_y = 1), and leaves the other rows as they were; the

@@ -197,7 +197,7 @@ class RunStore:
             first = min(r["run"] for r in records)
             hfile = f"{HIST_DIR}/h_{first:07d}_{secrets.token_hex(4)}.npz"
             tmp = self.dir / (hfile + ".tmp.npz")
-            np.savez(tmp, **hist)      # stored, not deflated: float32 histories compress by ~6 % at 2.5 x the CPU
+            np.savez(tmp, **hist)      # stored, not deflated: half the CPU of savez_compressed, 1.4 x the bytes
             os.replace(tmp, self.dir / hfile)
         lines = []
         for r in records:

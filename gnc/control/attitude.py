@@ -879,7 +879,7 @@ def pi_rate_law(e, w_ff, integ, w_hat, Kp, Ki, Kn, dt, w_max=np.inf):
     return f(e, w_ff, integ, w_hat, Kp, Ki, Kn, w_max)
 
 
-@njit(**JIT)
+@njit(**ALLOC_JIT)
 def _control_batch(p, S, limit, dt, e, w_ff, T, dx, dz, cant, J, wh, delta, info, dy, grp, Jxz):
     for i in range(S.shape[0]):
         d, b, w, sat = control_law(p, S[i], limit, -math.inf, dt, e[i, 0], e[i, 1], e[i, 2], w_ff[i, 1], T[i], dx,
