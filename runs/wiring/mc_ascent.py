@@ -665,15 +665,16 @@ class AscentMC:
         kr = res.t / self.record_dt
         alive &= np.abs(kr - np.round(kr)) < 1e-6
         t = res.t[alive]
-        q = res["qbar_Pa"][j][alive]
-        qa = q * np.abs(res["alpha_total_rad"][j][alive])
-        ph = res["phase"][j][alive]
-        alt = res["alt_m"][j][alive]
-        spd = np.sqrt(sum(res[k][j][alive] ** 2 for k in ("vx_m_s", "vy_m_s", "vz_m_s")))
-        alpha = np.abs(res["alpha_total_rad"][j][alive])
+        ch = _RunRecords(res, j, alive)      # the run's rows on the grid, gathered once: ch(name) = res[name][j][alive]
+        q = ch("qbar_Pa")
+        qa = q * np.abs(ch("alpha_total_rad"))
+        ph = ch("phase")
+        alt = ch("alt_m")
+        spd = np.sqrt(sum(ch(k) ** 2 for k in ("vx_m_s", "vy_m_s", "vz_m_s")))
+        alpha = np.abs(ch("alpha_total_rad"))
         alpha_q = np.where(q > crit.angle_of_attack_qbar_floor_Pa, alpha, 0.0)
-        roll = np.abs(res["p_rad_s"][j][alive])
-        pyr = np.hypot(res["q_rad_s"][j][alive], res["r_rad_s"][j][alive])
+        roll = np.abs(ch("p_rad_s"))
+        pyr = np.hypot(ch("q_rad_s"), ch("r_rad_s"))
         step = max(1, int(round(self.history_dt / self.record_dt)))
         keep = (np.round(t / self.record_dt).astype(np.int64) % step) == 0
         keep[-1] = True
@@ -682,7 +683,7 @@ class AscentMC:
         atm = ph < 4
         deltas = [nm for nm in res.state_names if nm.startswith("delta_")]
         m = {"max_q_Pa": float(np.max(q)), "t_max_q_s": float(t[np.argmax(q)]),
-             "max_gimbal_deg": max(float(np.nanmax(np.abs(res[nm][j][alive]))) for nm in deltas) / DEG,
+             "max_gimbal_deg": max(float(np.nanmax(np.abs(ch(nm)))) for nm in deltas) / DEG,
              "max_roll_rate_deg_s": float(np.max(roll)) / DEG, "max_pitch_yaw_rate_deg_s": float(np.max(pyr)) / DEG,
              "max_attitude_error_deg": float(fsw.att_max_rad[j]) / DEG,
              "max_alpha_in_air_deg": float(np.max(alpha_q)) / DEG,
@@ -737,7 +738,7 @@ class AscentMC:
             m["inclination_deg"] = orbit["inclination_deg"]
         veh = b.vehicle
         orbiting = [e for e, el in enumerate(veh.elements) if not el.jettison_on_depletion]
-        prop = sum(res[f"prop_{veh.elements[e].name}_kg"][j][alive] for e in orbiting)
+        prop = sum(ch(f"prop_{veh.elements[e].name}_kg") for e in orbiting)
         dep = np.flatnonzero(prop < 1.0)
         t_dep = float(t[dep[0]]) if dep.size else math.inf
         in_band = False
@@ -757,7 +758,7 @@ class AscentMC:
             ra, rp = mis.apogee_radius_m, mis.perigee_radius_m
             de = -mis.mu_m3_s2 / (ra + rp) - (0.5 * v * v - mis.mu_m3_s2 / r)
             if left < 1.0 and de > 0:
-                m["propellant_margin_kg"] = -_deficit_kg(float(res["mass_kg"][j][alive][-1]), de / v, c["ve"])
+                m["propellant_margin_kg"] = -_deficit_kg(float(ch("mass_kg")[-1]), de / v, c["ve"])
             else:
                 m["propellant_margin_kg"] = left
             if not in_band:
@@ -811,6 +812,31 @@ class AscentMC:
                 m["guidance_" + k] = g[k]
             m["navigation_position_error_m"] = float(np.linalg.norm(res.final_x[j][0:3] - nav[0:3]))
             m["navigation_velocity_error_m_s"] = float(np.linalg.norm(res.final_x[j][3:6] - nav[3:6]))
+
+
+class _RunRecords:
+    """Run j's recorded channels at the record rows ``mask`` as ``ch(name)`` = ``res[name][j][mask]`` (the same
+    values): the run's state and output rows are gathered once (two copies of the rows, in which a channel is a
+    column) instead of one boolean gather over the batch's record per channel (``AscentMC._metrics`` reads about
+    25 channels; issue 16)."""
+
+    def __init__(self, res, j: int, mask):
+        self.res, self.j, self.mask = res, j, mask
+        self._x = self._y = None
+        self._xi = {nm: c for c, nm in enumerate(res.state_names)}
+        self._yi = {nm: c for c, nm in enumerate(res.y_names)}
+
+    def __call__(self, name: str):
+        # the precedence of SimResult.__getitem__: outputs, states, telemetry
+        if name in self._yi:
+            if self._y is None:
+                self._y = self.res.y[self.j][self.mask]
+            return self._y[:, self._yi[name]]
+        if name in self._xi:
+            if self._x is None:
+                self._x = self.res.x[self.j][self.mask]
+            return self._x[:, self._xi[name]]
+        return self.res[name][self.j][self.mask]
 
 
 def _deficit_kg(m_final_kg: float, dv_m_s: float, ve_m_s: float) -> float:
