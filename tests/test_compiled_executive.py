@@ -198,12 +198,12 @@ def test_light_outputs_are_the_full_outputs_columns():
 def test_light_want_skips_only_the_groups_nothing_recorded_needs():
     """flightsim.kernel.light_want: every channel (1) when a recorded channel needs a force source; else the
     light evaluation (2) plus the bit of each skippable group with no recorded channel (the Monte Carlo's record:
-    all three)."""
+    the geodetic and Euler groups; it records the sideslip for its after-PEG metric, so not the air-angle group)."""
     from flightsim import kernel as K
     from runs.wiring.mc_ascent import METRIC_OUTPUTS
     cols = lambda *names: [K.YI[n] for n in names]
     assert K.light_want(cols("alt_m", "thrust_N")) == 1
-    assert K.light_want(cols(*METRIC_OUTPUTS)) == 2 + K.Y_SKIP_GEO + K.Y_SKIP_AIR + K.Y_SKIP_EULER
+    assert K.light_want(cols(*METRIC_OUTPUTS)) == 2 + K.Y_SKIP_GEO + K.Y_SKIP_EULER
     assert K.light_want(cols("alt_m", "lat_rad")) == 2 + K.Y_SKIP_AIR + K.Y_SKIP_EULER
     assert K.light_want(cols("beta_rad", "theta_rad")) == 2 + K.Y_SKIP_GEO
     assert K.light_want(cols("lon_rad", "alpha_rad", "phi_rad")) == 2

@@ -85,10 +85,14 @@ def test_nominal_is_a_success_inside_the_bands(flight, flown):
     assert ok["on_orbit_mass_kg"] > 1.2e5 and ok["propellant_margin_kg"] == ok["propellant_left_kg"] > 0
     for k in INSERTION_TOL:     # guidance error against the navigated state: issue 5's precision
         assert abs(ok["guidance_" + k]) < INSERTION_TOL[k], k
+    # the phase-4 sideslip bound (2 deg while Q >= 10 Pa; tests/test_ascent.py's budget: + 0.35 deg) in the study's
+    # own metric: measured, finite, and within it
+    assert 0.0 < ok["max_sideslip_after_peg_deg"] <= 2.35
 
 
 def test_ground_impact_has_no_orbit_quantities(flown):
     bad = flown[0][1]
+    assert math.isnan(bad.get("max_sideslip_after_peg_deg", math.nan))     # never reached PEG
     assert bad["status"] == "failed" and bad["reason"].startswith("ground impact at t = ")
     assert stats.failure_class({"status": "failed", "reason": bad["reason"]}) == "ground impact"
     for k in ("on_orbit_mass_kg", "perigee_alt_km", "altitude_error_m", "insertion_ok", "meco_s",

@@ -354,6 +354,7 @@ def run_one(args) -> int:
               f"{ok['mean'] * 100:.1f} % of completed runs")
     for name, unit, f, nd in (("on_orbit_mass_kg", "kg", 1.0, 0), ("max_q_Pa", "kPa", 1e3, 2),
                               ("max_qalpha_psf_deg", "psf-deg", 1.0, 0), ("max_gimbal_deg", "deg", 1.0, 2),
+                              ("max_sideslip_after_peg_deg", "deg", 1.0, 2),
                               ("altitude_error_m", "m", 1.0, 1), ("speed_error_m_s", "m/s", 1.0, 3),
                               ("flight_path_angle_error_deg", "deg", 1.0, 4),
                               ("inclination_error_deg", "deg", 1.0, 4)):

@@ -693,6 +693,11 @@ class AscentMC:
              "history": hist}
         if atm.any():
             m["max_qalpha_psf_deg"] = float(np.max(qa[atm])) / PSF_DEG
+        # peak sideslip after PEG engagement while the air still loads the vehicle: the closed-loop ascent's metric
+        # (runs.closedloop, the same Q floor), per run, so the phase-4 sideslip bound is judged in dispersed winds
+        from runs.closedloop import SIDESLIP_QBAR_FLOOR_PA
+        air4 = (ph >= 4) & (q >= SIDESLIP_QBAR_FLOOR_PA)
+        m["max_sideslip_after_peg_deg"] = float(np.max(np.abs(ch("beta_rad")[air4]))) / DEG if air4.any() else math.nan
         if self.replan:         # the run's own re-plan (NaN: none made, e.g. phase 3 over or the search failed)
             m["replan_qalpha_psf_deg"] = float(fsw.rp_qa[j]) / PSF_DEG
             m["replan_predicted_mass_kg"] = float(fsw.rp_mass[j])
@@ -869,7 +874,7 @@ class _Snapshot:
         self.peg4 = SimpleNamespace(cutoff_time_s=cutoff_time_s)
 
 
-METRIC_OUTPUTS = ("alt_m", "qbar_Pa", "alpha_total_rad", "vD_m_s", "mass_kg")
+METRIC_OUTPUTS = ("alt_m", "qbar_Pa", "alpha_total_rad", "beta_rad", "vD_m_s", "mass_kg")
 """The output channels ``AscentMC._metrics`` reads (with ``metric_channels``' states)."""
 
 
