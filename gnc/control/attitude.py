@@ -468,6 +468,29 @@ def yaw_relief_step_s(s, cmd, e_yaw, dt):
     return s.yr, s.yr_w
 
 
+@njit(**JIT)
+def eci_to_ned_s(C_BI, C_BN, v0, v1, v2):
+    """The NED components of an ECI vector (v0, v1, v2) through the body frame: C_BN^T (C_BI v); C_BI, C_BN the
+    navigated body-from-ECI and body-from-NED matrices."""
+    b0 = C_BI[0, 0] * v0 + C_BI[0, 1] * v1 + C_BI[0, 2] * v2
+    b1 = C_BI[1, 0] * v0 + C_BI[1, 1] * v1 + C_BI[1, 2] * v2
+    b2 = C_BI[2, 0] * v0 + C_BI[2, 1] * v1 + C_BI[2, 2] * v2
+    return (C_BN[0, 0] * b0 + C_BN[1, 0] * b1 + C_BN[2, 0] * b2,
+            C_BN[0, 1] * b0 + C_BN[1, 1] * b1 + C_BN[2, 1] * b2,
+            C_BN[0, 2] * b0 + C_BN[1, 2] * b1 + C_BN[2, 2] * b2)
+
+
+@njit(**JIT)
+def ned_to_eci_s(C_BI, C_BN, n0, n1, n2, out):
+    """The inverse of ``eci_to_ned_s``: out (3,) = C_BI^T (C_BN n), written in place, for the NED vector
+    n = (n0, n1, n2); C_BI, C_BN as there."""
+    b0 = C_BN[0, 0] * n0 + C_BN[0, 1] * n1 + C_BN[0, 2] * n2
+    b1 = C_BN[1, 0] * n0 + C_BN[1, 1] * n1 + C_BN[1, 2] * n2
+    b2 = C_BN[2, 0] * n0 + C_BN[2, 1] * n1 + C_BN[2, 2] * n2
+    for k in range(3):
+        out[k] = C_BI[0, k] * b0 + C_BI[1, k] * b1 + C_BI[2, k] * b2
+
+
 @njit(**ALLOC_JIT)
 def attitude_errors_s(nav, onb, cmd, az, p4_thrust):
     """``attitude_errors_w`` with its own 3x3 scratch: nav, onb, cmd, az, p4_thrust as there; returns the roll,
@@ -501,14 +524,8 @@ def attitude_errors_w(nav, onb, cmd, az, p4_thrust, K, caz=math.nan, saz=0.0):
         return e0, cmd.e_pitch, e2
     # commanded body frame with the trimmed thrust axis on U and y horizontal: a1 = U, a2 = unit(down x U),
     # a3 = a1 x a2; x_c = cos(eps) a1 - sin(eps) a3, z_c = sin a1 + cos a3
-    C = nav.C_BI
     ui = cmd.u_I
-    eb0 = C[0, 0] * ui[0] + C[0, 1] * ui[1] + C[0, 2] * ui[2]
-    eb1 = C[1, 0] * ui[0] + C[1, 1] * ui[1] + C[1, 2] * ui[2]
-    eb2 = C[2, 0] * ui[0] + C[2, 1] * ui[1] + C[2, 2] * ui[2]
-    u0 = CBN[0, 0] * eb0 + CBN[1, 0] * eb1 + CBN[2, 0] * eb2
-    u1 = CBN[0, 1] * eb0 + CBN[1, 1] * eb1 + CBN[2, 1] * eb2
-    u2 = CBN[0, 2] * eb0 + CBN[1, 2] * eb1 + CBN[2, 2] * eb2
+    u0, u1, u2 = eci_to_ned_s(nav.C_BI, CBN, ui[0], ui[1], ui[2])
     b0, b1_, b2 = -u1, u0, 0.0
     nb = math.sqrt(b0 * b0 + b1_ * b1_)
     if nb > 1e-9:
@@ -748,14 +765,7 @@ def peg_sideslip_limit_s(b_cap, q_floor, nav, est, u):
     if s_lim >= 1.0:
         return
     d_max = math.asin(s_lim)
-    C = nav.C_BI
-    CBN = nav.C_BN
-    eb0 = C[0, 0] * u[0] + C[0, 1] * u[1] + C[0, 2] * u[2]
-    eb1 = C[1, 0] * u[0] + C[1, 1] * u[1] + C[1, 2] * u[2]
-    eb2 = C[2, 0] * u[0] + C[2, 1] * u[1] + C[2, 2] * u[2]
-    n0 = CBN[0, 0] * eb0 + CBN[1, 0] * eb1 + CBN[2, 0] * eb2
-    n1 = CBN[0, 1] * eb0 + CBN[1, 1] * eb1 + CBN[2, 1] * eb2
-    n2 = CBN[0, 2] * eb0 + CBN[1, 2] * eb1 + CBN[2, 2] * eb2
+    n0, n1, n2 = eci_to_ned_s(nav.C_BI, nav.C_BN, u[0], u[1], u[2])
     h = math.sqrt(n0 * n0 + n1 * n1)
     if h < 1e-9:
         return
@@ -765,12 +775,7 @@ def peg_sideslip_limit_s(b_cap, q_floor, nav, est, u):
     if abs(d) <= d_max:
         return
     psi = chi + (d_max if d > 0 else -d_max)
-    n0, n1 = h * math.cos(psi), h * math.sin(psi)
-    eb0 = CBN[0, 0] * n0 + CBN[0, 1] * n1 + CBN[0, 2] * n2
-    eb1 = CBN[1, 0] * n0 + CBN[1, 1] * n1 + CBN[1, 2] * n2
-    eb2 = CBN[2, 0] * n0 + CBN[2, 1] * n1 + CBN[2, 2] * n2
-    for k in range(3):
-        u[k] = C[0, k] * eb0 + C[1, k] * eb1 + C[2, k] * eb2
+    ned_to_eci_s(nav.C_BI, nav.C_BN, h * math.cos(psi), h * math.sin(psi), n2, u)
 
 
 @njit(**JIT)
