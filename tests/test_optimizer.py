@@ -130,3 +130,23 @@ def test_bad_input():
         minimize_cg(rosen_batch, [0, np.nan])
     with pytest.raises(InputError):
         minimize_cg(rosen_batch, [0, 0], difference="backward")
+
+
+def test_a_crawling_start_stops_on_the_stall_rule(monkeypatch):
+    """Status 4 after STALL_ITERATIONS accepted steps below the difference step that gain less than f_noise: a
+    bowl with ripples of 1e-6 (below f_noise = 1e-5) near its centre, where each accepted step is a crawl against
+    the noise. With the rule the start stops there within a few iterations of the stall count; without it (count
+    never reached) the same start crawls to max_iter (status 3), so the rule is what stops it."""
+    from gnc.planning import optimizer as O
+
+    def f(X):
+        X = np.atleast_2d(X)
+        return 0.5 * np.sum(X ** 2, axis=1) + 1e-6 * np.sin(7e3 * X[:, 0]) * np.cos(5e3 * X[:, 1])
+
+    kw = dict(f_noise=1e-5, gtol=0.0, ftol=0.0, xtol=0.0, max_iter=500)
+    r = minimize_cg(f, [0.3, 0.2], [-1, -1], [1, 1], **kw)
+    assert r.status == 4 and r.iterations <= O.STALL_ITERATIONS + 5, (r.status, r.iterations)
+    assert np.max(np.abs(r.x)) < 0.01          # at the bowl's centre, to the ripples' resolution
+    monkeypatch.setattr(O, "STALL_ITERATIONS", 10 ** 9)
+    r2 = minimize_cg(f, [0.3, 0.2], [-1, -1], [1, 1], **kw)
+    assert r2.status == 3 and r2.iterations == 500
