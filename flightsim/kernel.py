@@ -1313,6 +1313,19 @@ def advance_serial(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop
                    mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                    atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g):
     sc = _scratch(x, ae_mach)
+    advance_serial_sc(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, sc, mp_bp, mp_rows, mp_n, el_i,
+                      eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne,
+                      w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g)
+
+
+@njit(**KJIT)
+def advance_serial_sc(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, sc,
+                      mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                      atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g):
+    """``advance_serial`` with the caller's scratch sc (``_scratch``; its hint row may hold any brackets), compiled
+    without numba's reference-counting runtime: a driver compiled with it counts references to every one of its
+    ~40 array arguments around each run's ``advance_one`` call (perf, eleventh session: 3-4 % of a Monte Carlo
+    worker's CPU in the compiled executive, which calls this every frame)."""
     for jj in range(idx.shape[0]):
         advance_one(idx[jj], nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, mp_bp, mp_rows, mp_n,
                     el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne,
@@ -1353,9 +1366,10 @@ def outputs(k, dt, x, disc, ucmd, pm, y,
             atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
     """Derived output channels (Y_NAMES) of every trajectory at step k."""
     sc = _scratch(x, ae_mach)
+    dx, work, hint = sc[0], sc[3], sc[8]     # the rows' views once (a view per run costs reference counts)
     for i in range(x.shape[0]):
         _outputs_one(i, k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab,
-                     ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, sc[0], sc[3], sc[8])
+                     ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, dx, work, hint)
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -1376,12 +1390,23 @@ def outputs_of(idx, k, dt, x, disc, ucmd, pm, y, light,
     others are left as they were, nothing reads them); light: False / 0 every channel, True only the channels of
     ``Y_LIGHT`` (the others left as they were: the caller records none of them), or an integer >= 2: that want_y
     of ``deriv_cs`` (``light_want``)."""
-    want = light if light > 1 else (2 if light else 1)
     sc = _scratch(x, ae_mach)
+    outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, sc, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach,
+                  ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG)
+
+
+@njit(**KJIT)
+def outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, sc,
+                  mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                  atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
+    """``outputs_of`` with the caller's scratch sc (``_scratch``), without reference counting
+    (``advance_serial_sc``)."""
+    want = light if light > 1 else (2 if light else 1)
+    dx, work, hint = sc[0], sc[3], sc[8]
     for jj in range(idx.shape[0]):
         _outputs_one(idx[jj], k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach,
                      ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE,
-                     nG, sc[0], sc[3], sc[8], want)
+                     nG, dx, work, hint, want)
 
 
 @njit(parallel=True, cache=True, nogil=True)

@@ -630,7 +630,9 @@ class Simulation:
             k, rec_i, rec_t, rec_x, rec_y, tele = self._run_compiled(
                 eng, kst, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, args_tail, out_tail, rec_t, rec_x,
                 rec_y, events, t_end, progress, xcols, ycols)
-            self._rec_spare = (rec_x, rec_y)      # reused by the next run once this one's result is gone
+            # reused by the next run once this one's result is gone: the arrays that own the memory (a run
+            # of fewer trajectories flies in the first rows of a bigger spare)
+            self._rec_spare = tuple(r if r.base is None else r.base for r in (rec_x, rec_y))
             n_alive = 0
         else:
             # outputs at t = 0, first commands
@@ -719,9 +721,12 @@ class Simulation:
             a, b = spare
             del spare
             # references: the name here and getrefcount's argument; one more is a result or view still alive
-            if (a.shape == (n, n_rec, nxc) and b.shape == (n, n_rec, nyc) and sys.getrefcount(a) == 2
-                    and sys.getrefcount(b) == 2):
-                return a, b
+            # (a view of the first rows holds the array it was taken from). A run of fewer trajectories (a
+            # study's last, split batches) takes the first n rows: C-contiguous like a new array
+            if (a.ndim == 3 and b.ndim == 3 and a.shape[0] >= n and a.shape[1:] == (n_rec, nxc)
+                    and b.shape[0] == a.shape[0] and b.shape[1:] == (n_rec, nyc) and a.flags.c_contiguous
+                    and b.flags.c_contiguous and sys.getrefcount(a) == 2 and sys.getrefcount(b) == 2):
+                return (a, b) if a.shape[0] == n else (a[:n], b[:n])
             del a, b
         return np.empty((n, n_rec, nxc)), np.empty((n, n_rec, nyc))
 

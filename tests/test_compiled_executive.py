@@ -157,6 +157,35 @@ def test_record_arrays_are_reused_only_when_nothing_holds_them(nominal):
     assert np.array_equal(r4.x, x1, equal_nan=True) and np.array_equal(r4.y, y1, equal_nan=True)
 
 
+
+def test_fewer_runs_fly_in_the_first_rows_of_a_bigger_spare(nominal):
+    """Simulation._record_arrays: after a run of 3 trajectories whose result is gone, a run of 2 writes into the
+    first rows of the 3-run record arrays (a study's last batches are split in halves) and equals a run of 2 into
+    new arrays bit for bit; while its result is alive, a third run (3 trajectories) gets new memory and leaves
+    it as it was. Fails if the smaller run were not given the spare's memory, or if a live result were
+    overwritten."""
+    from flightsim.sim import InitialState
+    from runs.wiring.ascent import flight_software
+    b, setup, prof = nominal
+
+    def sim_():
+        return Simulation(b.vehicle, b.earth, wind=b.w_flight, dt=setup.dt, fsw_dt=b.mission.gnc_dt_s,
+                          flight_software=flight_software(b, setup, prof), record_dt=0.1, executive="compiled")
+    ic2, ic3 = InitialState.stack([b.ic] * 2), InitialState.stack([b.ic] * 3)
+    th2, th3 = setup.thrust_scale * np.array([1.0, 1.01]), setup.thrust_scale * np.array([1.0, 1.01, 0.99])
+    fresh = sim_().run(ic2, 15.0, multipliers={"thrust": th2})
+    sim = sim_()
+    r3 = sim.run(ic3, 15.0, multipliers={"thrust": th3})
+    p3 = (r3.x.__array_interface__["data"][0], r3.y.__array_interface__["data"][0])
+    del r3
+    r2 = sim.run(ic2, 15.0, multipliers={"thrust": th2})
+    assert (r2.x.__array_interface__["data"][0], r2.y.__array_interface__["data"][0]) == p3
+    _same_result(fresh, r2)
+    x2, y2 = r2.x.copy(), r2.y.copy()
+    r3b = sim.run(ic3, 15.0, multipliers={"thrust": th3})
+    assert not np.shares_memory(r2.x, r3b.x) and not np.shares_memory(r2.y, r3b.y)
+    assert np.array_equal(r2.x, x2, equal_nan=True) and np.array_equal(r2.y, y2, equal_nan=True)
+
 def test_light_outputs_are_the_full_outputs_columns():
     """The derivative with want_y = 2 (flightsim.kernel's outputs_of with light=True) writes exactly the Y_LIGHT
     channels, bit for bit those of the full evaluation (want_y = 1), and leaves the other rows as they were; the

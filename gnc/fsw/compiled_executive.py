@@ -101,6 +101,12 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
     # skips the groups of them it does not record: want_y = flightsim.kernel.light_want(ycols), from the caller
     # (outputs_of's light: 0 every channel, else that want_y)
     light = want_y if want_y >= 2 else 0
+    # the record arrays read per run, bound once: each evaluation of ``S.guid`` (a tuple's field) inside a loop
+    # is an atomic reference count increment and decrement of numba's runtime, per run and frame
+    s_guid, m_nav, m_onb = S.guid, M.nav, M.onb
+    # one scratch for the kernel's drivers, for every frame of this call (its table-bracket hints carry over:
+    # any value is valid, ``flightsim.kernel._find_from``)
+    k_sc = K._scratch(x, karg[8])
     while True:
         if stage == 0 or stage == 2:         # 2: the first frame, at t0 (no advance before it)
             if noisy and est[E_NOISE_J] >= est[E_NOISE_B]:
@@ -117,7 +123,7 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
             if use_par:
                 K.advance_parallel(idx, nsteps, k, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, *karg)
             else:
-                K.advance_serial(idx, nsteps, k, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, *karg)
+                K.advance_serial_sc(idx, nsteps, k, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, k_sc, *karg)
             k += nsteps
             frame += 1
             for i in range(n):
@@ -130,7 +136,7 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
             if out_par:
                 K.outputs_of_parallel(idx, k, dt, x, disc, ucmd, pm, y, light, *oarg)
             else:
-                K.outputs_of(idx, k, dt, x, disc, ucmd, pm, y, light, *oarg)
+                K.outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, k_sc, *oarg)
             # the sensors: the truth of the frame -> measurements
             for i in range(n):
                 for c in range(4):
@@ -163,7 +169,7 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
             if has_exo and has_peg and ph_max >= PHASE_DONE:
                 need = False
                 for i in range(n):
-                    active[i] = S.guid[i].phase == PHASE_DONE
+                    active[i] = s_guid[i].phase == PHASE_DONE
                     if active[i] and not engaged[i]:
                         need = True
                 if need:                  # PEG's set-up of the new runs (Python), then the rest of the frame
@@ -176,14 +182,15 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
         ts = t - t0_fsw
         if has_exo and ph_max >= PHASE_DONE:
             for i in range(n):
-                active[i] = S.guid[i].phase == PHASE_DONE
+                active[i] = s_guid[i].phase == PHASE_DONE
             if has_peg:
                 for i in range(n):
-                    nv = M.nav[i]
+                    nv = m_nav[i]
+                    r_I, v_I = nv.r_I, nv.v_I
                     for c in range(3):
-                        r_b[i, c] = nv.r_I[c]
-                        v_b[i, c] = nv.v_I[c]
-                    m_b[i] = M.onb[i].m
+                        r_b[i, c] = r_I[c]
+                        v_b[i, c] = v_I[c]
+                    m_b[i] = m_onb[i].m
                 pdt = peg_f[3]
                 est[E_NPEND] = _peg4_frame(t, t, pdt, peg_f[0], np.int64(peg_f[1]), peg_f[2], 0.0 - 0.5 * pdt, False,
                                            True, r_b, v_b, m_b, dv_m, active, count, dv_acc, cut, updated, tgt, ph, st,
