@@ -59,11 +59,13 @@ GUID_PARAMS = np.dtype([
     ("lr_e1", "f8"), ("lr_e2", "f8"), ("lr_qa_ceil", "f8"), ("lr_lat", "f8"),
     ("lr_lat_qa", "f8"), ("lr_yr_rate", "f8"), ("lr_yr_acc", "f8"), ("lr_yr_max", "f8"),
     ("lr_yr_lead", "f8"), ("lr_yr_tau", "f8"), ("lr_lat_k", "f8"), ("kick_blend", "f8"), ("sep_blend", "f8"),
-    ("alpha_lag", "f8"), ("trk_ff", "f8")],
+    ("alpha_lag", "f8"), ("trk_ff", "f8"),
+    ("vf_on", "f8"), ("vf_r1", "f8"), ("vf_r2", "f8"), ("vf_qmin", "f8")],
     align=True)
 """Parameters of the phase 1-3 guidance blocks (``AtmosphericGuidanceConfig`` in SI, see ``guidance_params``;
 ``alpha_lag`` [s], the ramp lag of the flight software's angle-of-attack filter, is set by the flight software that
-owns the filter, ``gnc.fsw.atmospheric_phases``; 0 here)."""
+owns the filter, ``gnc.fsw.atmospheric_phases``; 0 here). ``vf_on`` (1: on), ``vf_r1``, ``vf_r2``, ``vf_qmin`` [Pa]:
+the phase-3 velocity-following yaw above the winds (``yaw_follow_weight_s``)."""
 
 GUID_STATE = np.dtype([
     ("phase", "f8"), ("t_kick0", "f8"), ("lim_started", "b1"), ("lr_active", "b1"), ("q_max", "f8"),
@@ -226,6 +228,20 @@ def sideslip_s(C_BN, v_N, wind_N):
     vy = C_BN[1, 0] * r0 + C_BN[1, 1] * r1 + C_BN[1, 2] * r2
     vv = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
     return math.asin(_clip(vy / vv, -1.0, 1.0)) if vv > 1e-6 else 0.0
+
+
+@njit(**JIT)
+def yaw_follow_weight_s(ts, t_end, t1, t2, q_hat, q_min):
+    """Weight [0, 1] of the phase-3 velocity-following yaw (the zero-sideslip turn before PEG engagement): 0 until
+    ``t1`` [s] before the end of phase 3 ``t_end`` [s], rising linearly to 1 at ``t2`` before it (t1 > t2 >= 0),
+    and 0 without air (Q_hat < q_min [Pa], or not finite: no sideslip to follow) or without a scheduled end
+    (t_end not finite). ts the time since the flight software's reset [s]; q_hat the estimated dynamic pressure
+    [Pa]."""
+    if not (q_hat >= q_min and math.isfinite(t_end)):
+        return 0.0
+    if t1 <= t2:
+        return 1.0 if ts >= t_end - t2 else 0.0
+    return _clip((ts - (t_end - t1)) / (t1 - t2), 0.0, 1.0)
 
 
 @njit(**JIT)
@@ -422,13 +438,19 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
     elif w_s > 0.0:
         e_lr = separation_cap_s(tgt, p.alpha_sep, w_s) - alpha_hat
     clip = clip_r or clip_s
-    if p.lr_lat > 0:
+    # the velocity-following yaw above the winds (yaw_follow_weight_s): its weight on the whole sideslip of the
+    # azimuth-hold attitude, added to the relief's target (gnc.control.attitude.yaw_relief_step_s)
+    w_vf = yaw_follow_weight_s(ts, p.t_end, p.vf_r1, p.vf_r2, q_hat, p.vf_qmin) if p.vf_on > 0 else 0.0
+    if p.lr_lat > 0 or p.vf_on > 0:
         b_hat = sideslip_s(nav.C_BN, nav.v_N, est.wind)
-        b_lim = sideslip_limit_s(alpha_hat + e_lr, a_lim_q)
     else:
-        b_hat, b_lim = 0.0, math.inf
+        b_hat = 0.0
+    b_lim = sideslip_limit_s(alpha_hat + e_lr, a_lim_q) if p.lr_lat > 0 else math.inf
+    if not (b_hat == b_hat):
+        b_hat, w_vf = 0.0, 0.0
     active = clip and steer
-    cmd.yaw_relief = steer and p.lr_lat > 0
+    cmd.yaw_relief = steer and (p.lr_lat > 0 or p.vf_on > 0)
+    cmd.yr_follow = w_vf
     cmd.beta_hat = b_hat
     cmd.beta_lim = b_lim
     cmd.yr_rate = p.lr_yr_rate
@@ -514,7 +536,8 @@ def guidance_params(c: "AtmosphericGuidanceConfig") -> np.ndarray:
                 lr_yr_acc=c.relief_yaw_acc_rad_s2, lr_yr_max=c.relief_yaw_max_rad,
                 lr_yr_lead=c.relief_yaw_lead_s, lr_yr_tau=c.relief_yaw_rate_tau_s,
                 lr_lat_k=c.relief_sideslip_fraction, kick_blend=c.kick_blend_s, sep_blend=c.sep_blend_s,
-                trk_ff=1.0 if c.tracking_ff else 0.0)
+                trk_ff=1.0 if c.tracking_ff else 0.0, vf_on=1.0 if c.yaw_follow else 0.0,
+                vf_r1=c.yaw_follow_window_s[0], vf_r2=c.yaw_follow_window_s[1], vf_qmin=c.yaw_follow_q_min_pa)
     for k, v in vals.items():
         p[k] = v
     return p
@@ -715,6 +738,9 @@ class AtmosphericGuidanceConfig:
     rate_damping_model: bool = True
     peg_sideslip_max_rad: float = 2.0 * K.DEG
     peg_sideslip_q_floor_pa: float = 10.0
+    yaw_follow: bool = True
+    yaw_follow_window_s: tuple = (10.0, 3.0)
+    yaw_follow_q_min_pa: float = 10.0
 
     def __post_init__(self):
         check_range("guidance.h_rise_m", self.h_rise_m, 0.0, 5000.0)
@@ -747,6 +773,11 @@ class AtmosphericGuidanceConfig:
         check_range("guidance.aero_moment_ff_tau_s", self.aero_moment_ff_tau_s, 0.0, 10.0)
         check_range("guidance.peg_sideslip_max_rad", self.peg_sideslip_max_rad, 0.0, math.pi / 2)
         check_range("guidance.peg_sideslip_q_floor_pa", self.peg_sideslip_q_floor_pa, 0.0, 1e5)
+        check_range("guidance.yaw_follow_q_min_pa", self.yaw_follow_q_min_pa, 0.0, 1e5)
+        fr = tuple(self.yaw_follow_window_s)
+        if len(fr) != 2 or not (0.0 <= fr[1] < fr[0] <= 600.0):
+            raise InputError("guidance.yaw_follow_window_s", self.yaw_follow_window_s,
+                             "(t1, t2) [s] before the end of phase 3 with 0 <= t2 < t1 <= 600")
         rb = tuple(self.relief_steer_error_rad)
         if len(rb) != 2 or not (0.0 < rb[0] <= rb[1]) or (math.isinf(rb[0]) != math.isinf(rb[1])):
             raise InputError("guidance.relief_steer_error_rad", self.relief_steer_error_rad,
@@ -754,7 +785,7 @@ class AtmosphericGuidanceConfig:
 
 
 TRACKING = dict(kick_blend_s=4.0, sep_blend_s=10.0, tracking_ff=True, aero_moment_ff=1.0, aero_moment_ff_tau_s=0.5,
-                rate_damping_model=True, peg_sideslip_max_rad=2.0 * K.DEG)
+                rate_damping_model=True, peg_sideslip_max_rad=2.0 * K.DEG, yaw_follow=True)
 """The tracking set of the flight software (issue 20), the DEFAULT of ``AtmosphericGuidanceConfig`` since session 8:
 the blended kick end (4 s) and separation-cap entry (10 s), shared with the predictive model (which reads them from
 ``AtmosphericGuidanceConfig``'s defaults, one source), the acceleration, wind-angle and alpha-lag feed-forwards and
@@ -763,7 +794,7 @@ trajectory design): the 6DOF flying the design within 0.55 % of the prediction, 
 The mission's default shape is designed with it (vehicles/als/mission.toml [guidance])."""
 
 STEP_LAW = dict(kick_blend_s=0.0, sep_blend_s=0.0, tracking_ff=False, aero_moment_ff=0.0, rate_damping_model=False,
-                peg_sideslip_max_rad=0.0)
+                peg_sideslip_max_rad=0.0, yaw_follow=False)
 """The former law (the default before session 8), kept as an option (``flightsim design --step-law``,
 ``guidance_overrides=STEP_LAW``): the kick end and the separation cap entered as steps, no feed-forward of the
 commanded acceleration, the wind angle's rate or the alpha filter's lag, the trim nulling the thrust moment only,
