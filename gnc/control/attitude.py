@@ -447,15 +447,16 @@ def yaw_relief_step_s(s, cmd, e_yaw, dt):
     ``gnc.scalar.lowpass_rate``, as ``gnc.guidance.atmospheric.alpha_limit_rate_s``); the target is
     ``yaw_relief_lead_target_s`` with the lead cmd.yr_lead; the offset flies towards it limited by
     ``yaw_relief_s`` (cmd.yr_rate, yr_acc, yr_max), held while the last allocation gave roll up (s.k_roll < 1).
-    Above the winds the velocity-following yaw adds ``cmd.yr_follow clip(b_az, +-beta_lim)`` to the target
-    (``gnc.guidance.atmospheric.yaw_follow_weight_s``): at weight 1 the target is the whole sideslip b_az, so the
-    offset turns the body onto the air-relative velocity's heading (zero sideslip) with the same rate,
-    acceleration and size limits; at weight 0 it is the relief alone. The fixed point is exact, not first-order:
-    the loop holds e_yaw = -yr, so yr = beta_hat - e_yaw leaves beta_hat = 0 whatever the geometry.
+    Before PEG engagement the velocity-following yaw adds ``cmd.yr_follow clip(cmd.beta_vf - e_yaw, +-beta_lim)``
+    to the target (``gnc.guidance.atmospheric.yaw_follow_weight_s``; beta_vf the sideslip with the wind estimate
+    held from higher Q): at weight 1 (and beta_vf = beta_hat) the target is the whole sideslip b_az, so the offset
+    turns the body onto the air-relative velocity's heading (zero sideslip) with the same rate, acceleration and
+    size limits; at weight 0 it is the relief alone. The fixed point is exact, not first-order: the loop holds
+    e_yaw = -yr, so yr = beta_vf - e_yaw leaves beta_vf = 0 whatever the geometry.
 
     Arguments: s this run's CTRL_STATE record (yr, yr_w, bz_x, bl_x, bz_on, k_roll), updated; cmd the guidance command
     (gnc.fsw.messages.CMD: yaw_relief, steer_dir, beta_hat, beta_lim, yr_rate, yr_acc, yr_max, yr_lead, yr_tau,
-    yr_follow); e_yaw [rad]; dt the frame [s]."""
+    yr_follow, beta_vf); e_yaw [rad]; dt the frame [s]."""
     if not cmd.yaw_relief or cmd.steer_dir:
         s.yr, s.yr_w, s.bz_on = 0.0, 0.0, False
         return 0.0, 0.0
@@ -468,7 +469,7 @@ def yaw_relief_step_s(s, cmd, e_yaw, dt):
     if s.k_roll >= 1.0:
         tgt = yaw_relief_lead_target_s(b_az, rate, b_lim, l_rate, cmd.yr_lead)
         if cmd.yr_follow > 0.0:
-            tgt += cmd.yr_follow * _clip(b_az, -b_lim, b_lim)
+            tgt += cmd.yr_follow * _clip(cmd.beta_vf - e_yaw, -b_lim, b_lim)
         s.yr, s.yr_w = yaw_relief_s(s.yr, s.yr_w, tgt, cmd.yr_rate, cmd.yr_acc, cmd.yr_max, dt)
     else:
         s.yr_w = 0.0

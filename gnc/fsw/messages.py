@@ -97,7 +97,8 @@ CMD = _dt([
     ("yr_rate", "f8"), ("yr_acc", "f8"),        # rate [rad/s], acceleration [rad/s^2] and size [rad] limits
     ("yr_max", "f8"),                           # of the sideslip relief's yaw offset
     ("yr_lead", "f8"), ("yr_tau", "f8"),        # its lead time [s] and rate-filter time constant [s]
-    ("yr_follow", "f8"),                        # weight of the velocity-following yaw above the winds [0, 1]
+    ("yr_follow", "f8"),                        # weight of the velocity-following yaw before PEG [0, 1]
+    ("beta_vf", "f8"),                          # the sideslip it follows [rad] (held wind estimate)
 ])
 """Guidance command (guidance blocks; phase 4 may be a user's block)."""
 

@@ -25,6 +25,9 @@ brings the sideslip of the azimuth-hold attitude to the limit, flown rate- and a
 (``gnc.control.attitude.yaw_relief_s``; 2 deg/s, 1 deg/s^2, 15 deg) towards the excess predicted 1.5 s ahead
 (``yaw_relief_lead_target_s``: steep shears), with the roll moment that the product of
 inertia J_xz couples to the yaw acceleration allocated with the yaw command (``gnc.control.attitude.control_law``).
+Velocity-following yaw before PEG engagement (``yaw_follow_weight_s``): over the last seconds of phase 3 the same
+offset turns the body onto the air-relative velocity's heading (zero sideslip), so that PEG engages on the relative
+wind and not on the launch azimuth the velocity was turned away from by the cross winds.
 
 All angles rad, rates rad/s, dynamic pressure Pa, Q-alpha Pa*rad (``flightsim.constants.PSF_DEG`` converts
 psf-deg). Arrays batched (N,).
@@ -60,23 +63,24 @@ GUID_PARAMS = np.dtype([
     ("lr_lat_qa", "f8"), ("lr_yr_rate", "f8"), ("lr_yr_acc", "f8"), ("lr_yr_max", "f8"),
     ("lr_yr_lead", "f8"), ("lr_yr_tau", "f8"), ("lr_lat_k", "f8"), ("kick_blend", "f8"), ("sep_blend", "f8"),
     ("alpha_lag", "f8"), ("trk_ff", "f8"),
-    ("vf_on", "f8"), ("vf_r1", "f8"), ("vf_r2", "f8"), ("vf_qmin", "f8")],
+    ("vf_on", "f8"), ("vf_r1", "f8"), ("vf_r2", "f8"), ("vf_qmin", "f8"), ("vf_qw", "f8")],
     align=True)
 """Parameters of the phase 1-3 guidance blocks (``AtmosphericGuidanceConfig`` in SI, see ``guidance_params``;
 ``alpha_lag`` [s], the ramp lag of the flight software's angle-of-attack filter, is set by the flight software that
-owns the filter, ``gnc.fsw.atmospheric_phases``; 0 here). ``vf_on`` (1: on), ``vf_r1``, ``vf_r2``, ``vf_qmin`` [Pa]:
+owns the filter, ``gnc.fsw.atmospheric_phases``; 0 here). ``vf_on`` (1: on), ``vf_r1``, ``vf_r2``, ``vf_qmin``, ``vf_qw`` [Pa]:
 the phase-3 velocity-following yaw above the winds (``yaw_follow_weight_s``)."""
 
 GUID_STATE = np.dtype([
     ("phase", "f8"), ("t_kick0", "f8"), ("lim_started", "b1"), ("lr_active", "b1"), ("q_max", "f8"),
     ("theta_hold", "f8"), ("gam_prev", "f8"), ("alim_x", "f8"), ("t_prev", "f8"), ("qa_run", "f8"),
-    ("lr_w", "f8"), ("gw_x", "f8")], align=True)
+    ("lr_w", "f8"), ("gw_x", "f8"), ("vf_wind", "f8", (3,)), ("vf_held", "b1")], align=True)
 """State of the guidance blocks (phase, kick start, bucket latch, load-relief flag, max Q_hat, held attitude,
 flight-path angle / low-passed alpha_lim / time of the previous frame for the rate feed-forward; ``qa_run`` this
 run's own Q-alpha limit [Pa rad] when > 0 (set by an in-flight re-plan, ``gnc.planning.replan``; 0: the
 configuration's), ``lr_w`` the weight of the primary mode in the bounded load relief of the last frame, ``gw_x``
 the low-passed difference of the air-relative and the Earth-relative flight-path angles [rad], the state of its
-band-limited rate (the alpha shapes' rate feed-forward))."""
+band-limited rate (the alpha shapes' rate feed-forward)), ``vf_wind`` the wind estimate [m/s, NED] the
+velocity-following yaw uses, held (``vf_held``) once Q_hat has fallen below ``vf_qw`` after its maximum)."""
 
 SHAPES = {"accel": 0, "bucket": 1, "new_alpha": 2}
 
@@ -441,16 +445,25 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
     # the velocity-following yaw above the winds (yaw_follow_weight_s): its weight on the whole sideslip of the
     # azimuth-hold attitude, added to the relief's target (gnc.control.attitude.yaw_relief_step_s)
     w_vf = yaw_follow_weight_s(ts, p.t_end, p.vf_r1, p.vf_r2, q_hat, p.vf_qmin) if p.vf_on > 0 else 0.0
-    if p.lr_lat > 0 or p.vf_on > 0:
-        b_hat = sideslip_s(nav.C_BN, nav.v_N, est.wind)
-    else:
-        b_hat = 0.0
+    b_hat = sideslip_s(nav.C_BN, nav.v_N, est.wind) if p.lr_lat > 0 else 0.0
     b_lim = sideslip_limit_s(alpha_hat + e_lr, a_lim_q) if p.lr_lat > 0 else math.inf
+    b_vf = 0.0
+    if p.vf_on > 0:
+        # the air-relative velocity with the wind estimate held once Q_hat has fallen below vf_qw after its
+        # maximum: at lower Q the air-data wind solution is dominated by the error of the modelled thrust in the
+        # small aerodynamic force (a 4 deg false sideslip, 160 m/s, at 0.5-1 kPa in Monte Carlo run 1918)
+        if not s.vf_held and q_hat < p.vf_qw and q_hat < s.q_max:
+            s.vf_wind[0], s.vf_wind[1], s.vf_wind[2] = est.wind[0], est.wind[1], est.wind[2]
+            s.vf_held = True
+        b_vf = sideslip_s(nav.C_BN, nav.v_N, s.vf_wind if s.vf_held else est.wind)
     if not (b_hat == b_hat):
-        b_hat, w_vf = 0.0, 0.0
+        b_hat = 0.0
+    if not (b_vf == b_vf):
+        b_vf, w_vf = 0.0, 0.0
     active = clip and steer
     cmd.yaw_relief = steer and (p.lr_lat > 0 or p.vf_on > 0)
     cmd.yr_follow = w_vf
+    cmd.beta_vf = b_vf
     cmd.beta_hat = b_hat
     cmd.beta_lim = b_lim
     cmd.yr_rate = p.lr_yr_rate
@@ -537,7 +550,8 @@ def guidance_params(c: "AtmosphericGuidanceConfig") -> np.ndarray:
                 lr_yr_lead=c.relief_yaw_lead_s, lr_yr_tau=c.relief_yaw_rate_tau_s,
                 lr_lat_k=c.relief_sideslip_fraction, kick_blend=c.kick_blend_s, sep_blend=c.sep_blend_s,
                 trk_ff=1.0 if c.tracking_ff else 0.0, vf_on=1.0 if c.yaw_follow else 0.0,
-                vf_r1=c.yaw_follow_window_s[0], vf_r2=c.yaw_follow_window_s[1], vf_qmin=c.yaw_follow_q_min_pa)
+                vf_r1=c.yaw_follow_window_s[0], vf_r2=c.yaw_follow_window_s[1], vf_qmin=c.yaw_follow_q_min_pa,
+                vf_qw=c.yaw_follow_wind_q_pa)
     for k, v in vals.items():
         p[k] = v
     return p
@@ -700,8 +714,20 @@ class AtmosphericGuidanceConfig:
     ``peg_sideslip_max_rad max(1, q_floor / Q_hat)`` (``gnc.control.attitude.peg_sideslip_limit_s``; default 2 deg
     and 10 Pa, the Q floor of the sideslip counted after PEG engagement; 0: PEG's direction as it comes. Without it
     the sideslip grew with PEG's yaw steering to 3.8 deg at Q = 21 Pa in the thrust -2 % flight; with it the four
-    acceptance cases keep <= 2.13 deg for 1-17 kg of on-orbit mass, README closed-loop ascent). These
-    defaults are the tracking set ``TRACKING``; ``STEP_LAW`` gives the former law.
+    acceptance cases keep <= 2.13 deg for 1-17 kg of on-orbit mass, README closed-loop ascent).
+    yaw_follow, yaw_follow_window_s (t1, t2) [s], yaw_follow_q_min_pa [Pa]: the velocity-following yaw before PEG
+    engagement (``yaw_follow_weight_s``, ``gnc.control.attitude.yaw_relief_step_s``): the sideslip relief's yaw
+    offset also takes ``w b_az``, the whole sideslip of the azimuth-hold attitude times a weight rising from 0 at
+    t1 to 1 at t2 before the scheduled end of phase 3 (default 10 s and 3 s), with the relief's rate,
+    acceleration and size limits (2 deg/s, 1 deg/s^2, 15 deg), so the body is on the air-relative velocity's heading
+    when PEG engages; off below q_min (default 10 Pa) or without a scheduled end. Why only then: the cross winds
+    of the lower atmosphere turn the velocity out of the azimuth plane through the relief (Monte Carlo run 1010:
+    heading 212 deg at 90 s against 186.2); above the winds the azimuth hold turns it back (196 deg at PEG
+    engagement) at the price of sideslip (8.5 deg at engagement, 14 deg at 110 s, Q-alpha_total inside the relief's
+    limit), which the metric counts after engagement. Following the velocity from the end of the winds (Q below
+    half its maximum, 90 s) instead removed the phase-3 sideslip but left the heading at 207 deg: PEG's plane
+    change cost 13.6 t and run 1010 depleted its propellant; turning over the last 10 s costs 26-444 kg there
+    (README Monte Carlo). These defaults are the tracking set ``TRACKING``; ``STEP_LAW`` gives the former law.
     """
 
     h_rise_m: float = 400.0 * K.FT
@@ -741,6 +767,7 @@ class AtmosphericGuidanceConfig:
     yaw_follow: bool = True
     yaw_follow_window_s: tuple = (10.0, 3.0)
     yaw_follow_q_min_pa: float = 10.0
+    yaw_follow_wind_q_pa: float = 5000.0
 
     def __post_init__(self):
         check_range("guidance.h_rise_m", self.h_rise_m, 0.0, 5000.0)
@@ -774,6 +801,7 @@ class AtmosphericGuidanceConfig:
         check_range("guidance.peg_sideslip_max_rad", self.peg_sideslip_max_rad, 0.0, math.pi / 2)
         check_range("guidance.peg_sideslip_q_floor_pa", self.peg_sideslip_q_floor_pa, 0.0, 1e5)
         check_range("guidance.yaw_follow_q_min_pa", self.yaw_follow_q_min_pa, 0.0, 1e5)
+        check_range("guidance.yaw_follow_wind_q_pa", self.yaw_follow_wind_q_pa, 0.0, 1e6)
         fr = tuple(self.yaw_follow_window_s)
         if len(fr) != 2 or not (0.0 <= fr[1] < fr[0] <= 600.0):
             raise InputError("guidance.yaw_follow_window_s", self.yaw_follow_window_s,
