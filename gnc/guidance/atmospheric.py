@@ -720,7 +720,10 @@ class AtmosphericGuidanceConfig:
     offset also takes ``w b_az``, the whole sideslip of the azimuth-hold attitude times a weight rising from 0 at
     t1 to 1 at t2 before the scheduled end of phase 3 (default 10 s and 3 s), with the relief's rate,
     acceleration and size limits (2 deg/s, 1 deg/s^2, 15 deg), so the body is on the air-relative velocity's heading
-    when PEG engages; off below q_min (default 10 Pa) or without a scheduled end. Why only then: the cross winds
+    when PEG engages; off below q_min (default 10 Pa) or without a scheduled end. yaw_follow_wind_q_pa [Pa]: the
+    followed sideslip is the navigated velocity's against the wind estimate held once Q_hat has fallen below this
+    after its maximum (default 5 kPa: at 0.5-1 kPa the air-data wind solution is dominated by the modelled
+    thrust's error in the small aerodynamic force, a 4 deg false sideslip in Monte Carlo run 1918). Why only then: the cross winds
     of the lower atmosphere turn the velocity out of the azimuth plane through the relief (Monte Carlo run 1010:
     heading 212 deg at 90 s against 186.2); above the winds the azimuth hold turns it back (196 deg at PEG
     engagement) at the price of sideslip (8.5 deg at engagement, 14 deg at 110 s, Q-alpha_total inside the relief's
