@@ -6,8 +6,8 @@ zero and the body went back to the azimuth, so at PEG engagement the sideslip wa
 2,000-run study: up to 8.5 deg, 20 runs above 3 deg with re-planning). The law
 (``gnc.guidance.atmospheric.yaw_follow_weight_s``, ``gnc.control.attitude.yaw_relief_step_s``) adds ``w b_az`` to
 the relief's yaw-offset target, w rising 0 -> 1 from 10 s to 3 s before the scheduled end of phase 3, so the body
-turns onto the air-relative velocity's heading (zero sideslip) with the relief's rate, acceleration and size
-limits, and PEG engages on the relative wind.
+turns onto the air-relative velocity's heading (zero sideslip, against the wind estimate held from 5 kPa) with the
+relief's rate, acceleration and size limits, and PEG engages on the relative wind.
 
 * the weight in closed form (the window, no action without air or without a scheduled end);
 * the law alone, on a plant whose attitude loop holds the commanded yaw exactly (e_yaw = -offset, so the sideslip
@@ -16,7 +16,8 @@ limits, and PEG engages on the relative wind.
   sideslip left is exactly 0 (or b_az - 15 deg beyond the bound); at weight 0 it is the relief alone;
 * the closed loop: run 1010 of the default 2,000-run study (seed 2026, its own draws), whose broad cross winds left
   5.03 deg of sideslip at PEG engagement with the former law (re-flown, identical to the study's record): with the
-  law <= 3 deg, and with the law switched off > 3 deg again.
+  law <= 3 deg, and with the law switched off > 3 deg again;
+* the guidance block: the followed sideslip uses the wind estimate held once Q_hat falls below 5 kPa after max Q.
 """
 
 from __future__ import annotations
@@ -135,9 +136,10 @@ def run_1010():
 
 
 def test_run_1010_sideslip_after_peg_within_3_deg_with_the_law(run_1010):
-    """Measured: 1.65 deg with the law (the body on the relative wind at engagement, the peak 4 s later in PEG's
-    bounded yaw), 5.03 deg with it off (at the engagement instant, 143.5 s, the body still at the azimuth); margin
-    8,153 against 8,179 kg."""
+    """Measured: 1.56 deg with the law (-0.09 deg at the engagement instant, the peak 4 s later in PEG's bounded
+    yaw), 5.03 deg with it off (at the engagement instant, 143.5 s, the body still at the azimuth); margin 8,169
+    against 8,179 kg (the 200 kg allowance: the turn's cost in the worst of runs 1010 / 1096 with re-planning was
+    394 kg, without re-planning 9-56 kg)."""
     on, off = run_1010["law"], run_1010["off"]
     assert on.get("status", "ok") == "ok" and off.get("status", "ok") == "ok", (on.get("reason"), off.get("reason"))
     assert off["max_sideslip_after_peg_deg"] > 3.0

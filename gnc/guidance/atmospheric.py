@@ -729,8 +729,8 @@ class AtmosphericGuidanceConfig:
     engagement) at the price of sideslip (8.5 deg at engagement, 14 deg at 110 s, Q-alpha_total inside the relief's
     limit), which the metric counts after engagement. Following the velocity from the end of the winds (Q below
     half its maximum, 90 s) instead removed the phase-3 sideslip but left the heading at 207 deg: PEG's plane
-    change cost 13.6 t and run 1010 depleted its propellant; turning over the last 10 s costs 26-444 kg there
-    (README Monte Carlo). These defaults are the tracking set ``TRACKING``; ``STEP_LAW`` gives the former law.
+    change cost 13.6 t and run 1010 depleted its propellant; turning over the last 10 s costs 9-394 kg of margin
+    in runs 1010 and 1096 (README Monte Carlo). These defaults are the tracking set ``TRACKING``; ``STEP_LAW`` gives the former law.
     """
 
     h_rise_m: float = 400.0 * K.FT
