@@ -271,3 +271,42 @@ def test_mission_default_shape_trades_mass_for_a_low_engagement_q(lfl_problem):
     assert rd.q_end_Pa[1] > 2.0 * rd.q_end_Pa[0]
     assert r.q_end_Pa[0] < 0.7 * r.q_end_Pa[1]
     assert 0.98 * r.on_orbit_mass_kg[1] < r.on_orbit_mass_kg[0] < r.on_orbit_mass_kg[1]
+
+
+def test_law_acceleration_closes_the_command_designs_gap_to_the_sixdof():
+    # issue 17.1's residual for the command users run (`flightsim design --wind-scale 0.6 --qalpha-limit 2750`, the
+    # mission's Q_end bound): its design (X_BOUNDED below, the mission file's default shape) is predicted by the default
+    # model 0.28 % above the 6DOF flying it (157,205 against 156,757 kg). The cause (session 11): perfect control of
+    # theta = gamma_air + alpha_cmd needs the law's own acceleration J theta'' (the gravity turn's -0.014 to -0.018
+    # deg/s^2 at 20-25 s, the Q-alpha limit's transients), which the 6DOF's loop flies and the model's balance left
+    # out outside the kick-end blend, so its gimbal sat off the flight's. With it (PredictiveModel(phase3_accel=True),
+    # `flightsim design --law-accel`) the same design is predicted at 156,858 kg: -0.064 % (measured). Error budget of
+    # what the model still leaves out (session 11): the 6DOF's attitude lag in the kick-end blend (e_pitch to -0.047
+    # deg at 19 s; the blend flown 0.08 s late moves the model by 0.08 %), the alpha estimate's 0.013 deg residual at
+    # 20-60 s, < 0.03 % after 60 s: below 0.15 %, so the acceptance's 0.2 % is the bound. Without the term: -0.285 %.
+    from gnc.planning.design import _designed
+    from runs.commands.design import build_model, design_problem
+    from runs.wiring.ascent import fly_design
+    from vehicles.loader import load_mission
+    mis = load_mission("als")
+    model = build_model("als", mis, 0.6, like_for_like=True, phase3_accel=True)
+    problem = design_problem(model, mis, "bucket", 2750 * PSF_DEG, mis.design_q_end_max_Pa,
+                             mis.design_q_end_thrust_scale)
+    x = np.array([89.39854, 6.40546, 4.06940]) * DEG      # X_BOUNDED
+    pr = problem.evaluate(x[None], record=True)
+    traj = _designed(problem, x, pr)
+    m6, note = fly_design(traj, wind_scale=0.6)
+    assert m6 is not None and math.isfinite(m6), note
+    assert abs(traj.on_orbit_mass_kg - m6) / m6 < 2e-3
+
+
+def test_law_acceleration_keeps_the_objective_smooth():
+    # the law's acceleration is a difference of the law's rate over the past 1 s that never crosses a located event,
+    # with the wind's and the density's gradients smoothed in that rate (predictive._law_accel): the same third
+    # differences and bound as test_objective_has_no_step_quantisation (measured 0.0187 / 0.0186 kg along theta_f /
+    # alpha_1 at X_OPT; 0.51 kg when its +-1 s window crossed the Q-alpha clip's end, 2.5 kg with a 0.05 s difference
+    # reading the tables' slope jumps)
+    from runs.commands.design import build_model
+    p = DesignProblem(build_model(wind_scale=0.6, phase3_accel=True), "bucket", 2750 * PSF_DEG, t_kick_s=8.0)
+    for j in (0, 1):
+        assert np.max(np.abs(_third_differences(p, j))) < 0.02

@@ -79,7 +79,10 @@ SHAPE_NEW_ALPHA = 1
 # configuration vector
 (C_MU, C_R, C_OMN, C_FLAT, C_HTOWER, C_TPEG, C_DT, C_DTL, C_RT, C_VT, C_GT, C_TMAX, C_PEGDT, C_THRREF,
  C_UPERP, C_EXOPT, C_P4PLANE, C_VFULL, C_LAT, C_AZ, C_INCL, C_J2, C_AEQ, C_GMAX, C_SEP0, C_SEP1, C_ASEP,
- C_INSEP, C_KBL, C_SBL, C_P3RATE, C_GCX, C_GCZ) = range(33)
+ C_INSEP, C_KBL, C_SBL, C_P3RATE, C_GCX, C_GCZ, C_P3ACC) = range(34)
+# diagnostics slots of _rhs beyond the recorded ones: the rate of the phase-3 law's attitude [rad/s] (output) and
+# its acceleration [rad/s^2] (input, set by the driver before a stage's final evaluation; NaN: none)
+D_LAWD, D_LAWDD, N_DIAG = 19, 20, 21
 
 # recorded channels
 REC_NAMES = ("t_s", "downrange_m", "alt_m", "v_m_s", "gamma_rad", "theta_rad", "alpha_rad", "delta_rad",
@@ -186,6 +189,52 @@ def _balance(Tg, on, eg_f, cx, cz, D):
 
 
 # ----------------------------------------------------------------------------- right-hand side
+WIND_SLOPE_DH_M = 500.0
+LAW_ACCEL_DT_S = 1.0
+ATM_SLOPE_DH_M = 250.0
+
+
+@njit(**JIT)
+def _ln_rho_at(atm_s, atm_tab, h):
+    """ln of the density [kg/m^3] of the log-linear atmosphere table at altitude h [m] (the table's own lookup;
+    the first row below it, the last row's value above its top: only differences are taken)."""
+    xg = h / (1.0 + h * atm_s[4])
+    na = int(atm_s[3])
+    u = (xg - atm_s[0]) / atm_s[1]
+    if u < 0.0:
+        u = 0.0
+    ia = int(u)
+    if ia > na - 2:
+        ia = na - 2
+    fr = u - ia
+    if fr > 1.0:
+        fr = 1.0
+    return atm_tab[2, ia] + fr * (atm_tab[2, ia + 1] - atm_tab[2, ia])
+
+
+@njit(**JIT)
+def _wind_at(w_alt, w_tail, h):
+    """Tailwind [m/s] of the piecewise-linear table at altitude h [m] (constant below the first row, zero above
+    the last)."""
+    nw = w_alt.shape[0]
+    if nw < 2 or h > w_alt[nw - 1]:
+        return 0.0
+    if h <= w_alt[0]:
+        return w_tail[0]
+    iw = _find(w_alt, nw, h)
+    return w_tail[iw] + (h - w_alt[iw]) / (w_alt[iw + 1] - w_alt[iw]) * (w_tail[iw + 1] - w_tail[iw])
+
+
+@njit(**JIT)
+def _wind_slope_smooth(w_alt, w_tail, h):
+    """The wind's altitude gradient [1/s] averaged over h +- WIND_SLOPE_DH_M (a continuous function of h, where the
+    table's own slope jumps at every node): the gradient the phase-3 attitude rate is computed with."""
+    if w_alt.shape[0] < 2:
+        return 0.0
+    d = WIND_SLOPE_DH_M
+    return (_wind_at(w_alt, w_tail, h + d) - _wind_at(w_alt, w_tail, h - d)) / (2.0 * d)
+
+
 @njit(**JIT)
 def _alpha_cmd(t, qbar, pr, cfg, lim_started):
     """Phase 3: the flight software's angle-of-attack command [rad] and its limit alpha_lim [rad] at time t [s]
@@ -265,7 +314,12 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
         p_a = math.exp(atm_tab[1, ia] + fr * (atm_tab[1, ia + 1] - atm_tab[1, ia]))
         rho = math.exp(atm_tab[2, ia] + fr * (atm_tab[2, ia + 1] - atm_tab[2, ia]))
         a_s = atm_tab[3, ia] + fr * (atm_tab[3, ia + 1] - atm_tab[3, ia])
-        if u > 0.0:
+        if u > 0.0 and phase == 3 and cfg[C_P3ACC] > 0.5:
+            # smoothed over +-ATM_SLOPE_DH_M (log-linear table: its slope jumps at every 50 m node, and the
+            # phase-3 law's rate with it; _law_accel differences that rate)
+            dlr = (_ln_rho_at(atm_s, atm_tab, h + ATM_SLOPE_DH_M)
+                   - _ln_rho_at(atm_s, atm_tab, h - ATM_SLOPE_DH_M)) / (2.0 * ATM_SLOPE_DH_M)
+        elif u > 0.0:
             dxh = 1.0 / (1.0 + h * atm_s[4])
             dlr = (atm_tab[2, ia + 1] - atm_tab[2, ia]) / atm_s[1] * dxh * dxh
     # wind along the downrange horizontal (tailwind positive) and its altitude gradient
@@ -419,7 +473,9 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
                 hd = (X * VX + Z * VZ) / rr
                 vdX = aX - omn * VZ
                 vdZ = aZ + omn * VX
-            wd_ = dwt * hd
+            # the wind's altitude gradient smoothed over +-WIND_SLOPE_DH_M (the table is piecewise linear: its
+            # slope jumps at the nodes, and the law's rate with it; _law_accel differences that rate)
+            wd_ = (_wind_slope_smooth(w_alt, w_tail, h) if cfg[C_P3ACC] > 0.5 else dwt) * hd
             vdX += -wd_ * ex + wt * phid * ux
             vdZ += -wd_ * ez + wt * phid * uz
             va_e = vaX * ex + vaZ * ez
@@ -431,8 +487,12 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
             hh = 1e-3
             acp, _al = _alpha_cmd(t + hh, qbar + qd * hh, pr, cfg, lim_started)
             law_d = gd + (acp - ac) / hh
+            diag[D_LAWD] = law_d
+            # the law's own acceleration d(law_d)/dt (the driver's difference along the state's rate,
+            # _law_accel; NaN: not given, 0): the attitude's J theta'' outside the blend too
+            ldd = diag[D_LAWDD] if diag[D_LAWDD] == diag[D_LAWDD] else 0.0
             thd = wk * law_d + wdk * ((gam_a + ac) - th_h) if wk < 1.0 else law_d
-            thdd = (wddk * ((gam_a + ac) - th_h) + 2.0 * wdk * law_d) if wk < 1.0 else 0.0
+            thdd = (wddk * ((gam_a + ac) - th_h) + 2.0 * wdk * law_d + wk * ldd) if wk < 1.0 else ldd
         delta = _balance(Tg, on, eg_f, cx, cz, Iyy * thdd - Ma - kq * (thd - phid))
         Fxt = 0.0
         Fzt = 0.0
@@ -509,6 +569,49 @@ def _q_and_rate(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, limc,
     qm = diag[3]
     diag[3] = q
     return q, (qp - qm) / (2.0 * e)
+
+
+@njit(**JIT)
+def _law_accel(t, X, Z, VX, VZ, prop, p2, mdot_e, ef, eb, att, phase, flat, pr, cfg, t_kick0, limc, cfgi, steer,
+               mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+               atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag):
+    """Phase 3: the acceleration [rad/s^2] of the attitude law theta = gamma_air + alpha_cmd that the model flies
+    with perfect control, d(law_d)/dt, by the difference (law_d(t + ef) - law_d(t - eb)) / (ef + eb) [s] along the
+    state's own rate (position and velocity by the velocity and the acceleration, propellant by the mass flows
+    mdot_e). The law's rate law_d comes from _rhs (diag[D_LAWD]; these evaluations leave the acceleration term
+    out). Its moment J theta'' enters the balance (the 6DOF's loop flies it: the gravity turn's -0.014 to -0.018
+    deg/s^2 at 20-25 s on the A.L.S. design, the Q-alpha limit's transients). The offsets are 1 s, not a small
+    step, so that kinks of the law's rate inside a step (the aerodynamic tables' nodes) are spread over 2 s
+    instead of read as spikes where the RK stages happen to fall; the driver shortens them so that they never
+    cross a located event (the Q-alpha clip's start and end, maximum Q, the blends' and the separation cap's
+    edges: step boundaries where the law's rate jumps). The wind's and the density's altitude gradients in law_d
+    are smoothed (_wind_slope_smooth, ATM_SLOPE_DH_M) so that law_d has no jumps between events. p2
+    (n_elements,) scratch. Returns 0 if ef + eb < 1e-6 s."""
+    diag[D_LAWDD] = np.nan
+    aX, aZ = _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, limc, cfgi, steer,
+                  mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                  atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+    if ef + eb < 1e-6:
+        return 0.0
+    l0 = diag[D_LAWD]
+    lp = l0
+    lm = l0
+    for side in range(2):
+        h = ef if side == 0 else -eb
+        if h == 0.0:
+            continue
+        for k in range(prop.shape[0]):
+            p2[k] = prop[k] - mdot_e[k] * h
+            if mdot_e[k] > 0.0 and p2[k] < 1e-12 * mdot_e[k]:
+                p2[k] = 1e-12 * mdot_e[k]
+        _rhs(t + h, X + h * VX + 0.5 * h * h * aX, Z + h * VZ + 0.5 * h * h * aZ, VX + h * aX, VZ + h * aZ, p2, att,
+             phase, flat, pr, cfg, t_kick0, limc, cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha,
+             ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+        if side == 0:
+            lp = diag[D_LAWD]
+        else:
+            lm = diag[D_LAWD]
+    return (lp - lm) / (ef + eb)
 
 
 # ----------------------------------------------------------------------------- PEG (planar, point mass)
@@ -626,7 +729,9 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
     Tg = np.zeros(nG)
     on = np.zeros(nG, np.bool_)
     col = np.zeros(ae_mach.shape[1] + 1)
-    diag = np.zeros(19)
+    diag = np.zeros(N_DIAG)
+    diag[D_LAWDD] = np.nan
+    p2 = np.zeros(nE)
     seg = np.zeros((nE + 2, 4))
     # PEG (gnc.guidance.peg_kernel), one row, planar trajectory embedded in 3-D as (X, 0, Z)
     p_st = np.zeros((1, _pk.NS))
@@ -702,6 +807,8 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
         q_end = 0.0
         g_rel0 = 0.0
         ev_active = False          # phase-3 event search in progress (``_kink_q``, maximum Q)
+        t_ev = 0.0                 # the last located event passed (the law's acceleration, _law_accel)
+        cut_end = False
         ev_kind = 0
         ev_qd0 = 0.0
         limc = 1 if lim_started else 0
@@ -811,6 +918,7 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                 solving = False
             if phase == 2 and t >= t_kick0 + pr[P_TKICK] - 1e-9:
                 phase = 3
+                t_ev = t                   # the kick's end (the blend's start) is an event
             if phase == 3 and t >= cf[C_TPEG] - 1e-9:
                 _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cf, t_kick0, limc, cfgi, steer,
                      mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
@@ -1013,6 +1121,7 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
             if dt <= 1e-9:
                 dt = 1e-9
             # --- RK4
+            cut_end = dt < (cf[C_DTL] if phase <= 2 else cf[C_DT]) - 1e-12      # this step ends at an event
             for e in range(nE):
                 p1[e] = prop[e]
             for s in range(4):
@@ -1045,9 +1154,19 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                     nn = math.sqrt(p_u[0, 0] * p_u[0, 0] + p_u[0, 2] * p_u[0, 2])
                     steer[0] = p_u[0, 0] / nn
                     steer[1] = p_u[0, 2] / nn
+                if phase == 3 and cf[C_P3ACC] > 0.5 and cf[C_P3RATE] > 0.5:
+                    # the attitude law's acceleration at this stage (_law_accel): over the past LAW_ACCEL_DT_S,
+                    # not before the last located event (the next one is not known yet)
+                    ef = 0.0
+                    eb = min(LAW_ACCEL_DT_S, t + ts - t_ev)
+                    diag[D_LAWDD] = _law_accel(t + ts, Xs, Zs, VXs, VZs, p1, p2, mdot_e, ef, eb, att, phase, flat, pr, cf, t_kick0, limc,
+                                               cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha,
+                                               ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_tail, mp, Tg,
+                                               on, col, diag)
                 aX, aZ = _rhs(t + ts, Xs, Zs, VXs, VZs, p1, att, phase, flat, pr, cf, t_kick0, limc,
                               cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab,
                               ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+                diag[D_LAWDD] = np.nan
                 if s == 0 and phase == 3:
                     # maximum dynamic pressure passed (checked at step starts)
                     pass
@@ -1194,6 +1313,8 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                     if record:
                         nrec[i] = sv_rec
                     continue
+            if cut_end:
+                t_ev = t                   # the step accepted ended at an event
             if not (math.isfinite(X) and math.isfinite(Z) and math.isfinite(VX) and math.isfinite(VZ)):
                 status = 4
                 break
@@ -1512,6 +1633,16 @@ class PredictiveModel:
                  the 6DOF flies them: the pitch damping (Cmq) of the body rate d(gamma_air + alpha_cmd)/dt (blended
                  at the kick end) and J_yy theta'' of the kick-end blend (w'' (law - hold) + 2 w' d(law)/dt, the
                  flight software's cmd.a_ff); False: the former balance (no rate, no acceleration in phase 3)
+    phase3_accel: False (default): outside the kick-end blend the balance has no J_yy theta''. True (session 11,
+                 measured, not yet the default; ``flightsim design --law-accel``): also the law's own acceleration
+                 d^2(gamma_air + alpha_cmd)/dt^2 (``_law_accel``: a backward difference of the law's rate over the
+                 past 1 s, never across a located event; the gravity turn's -0.014 to -0.018 deg/s^2 at 20-25 s,
+                 the Q-alpha limit's transients), with the wind's and the density's altitude gradients smoothed in
+                 the law's rate (no jumps at the tables' nodes). At the command's session-10 design (89.3985 /
+                 6.4055 / 4.0694 deg) the prediction falls from 157,204 to 156,858 kg (6DOF 156,757 kg: -0.285 ->
+                 -0.064 %); third differences of the thesis set-up's objective <= 0.019 kg; 0.1-1.0 s steps within
+                 6 kg. Not the default because the like-for-like objective's second differences where the cut-off
+                 crosses a PEG update are 0.16 kg with it (0.045 kg without; README trajectory design).
     """
 
     def __init__(self, vehicle, *, earth, atmosphere, wind=None, site: LaunchSite, target: InsertionTarget,
@@ -1522,7 +1653,8 @@ class PredictiveModel:
                  inclination_rad: float | None = None, gamma_max_rad: float = 0.5 * math.pi,
                  sep_window_s: tuple = (), alpha_sep_rad: float = 1.0 * math.pi / 180.0,
                  kick_blend_s: float | None = None, sep_blend_s: float | None = None, phase3_rate: bool = True,
-                 geocentre_offset_rad: float | None = None):
+                 geocentre_offset_rad: float | None = None, phase3_accel: bool = False):
+        self.phase3_accel = bool(phase3_accel)
         check_range("dt", dt, 0.01, 1.0)
         _gdef = _ga.AtmosphericGuidanceConfig      # the flight software's defaults (one source)
         kick_blend_s = _gdef.kick_blend_s if kick_blend_s is None else kick_blend_s
@@ -1607,7 +1739,8 @@ class PredictiveModel:
                               self.sep_window_s[0] if self.sep_window_s else math.inf,
                               self.sep_window_s[1] if self.sep_window_s else -math.inf, self.alpha_sep_rad,
                               0.0, self.kick_blend_s, self.sep_blend_s, 1.0 if phase3_rate else 0.0,
-                              R * math.sin(dev) * math.cos(site.azimuth_rad), R * (1.0 - math.cos(dev))])
+                              R * math.sin(dev) * math.cos(site.azimuth_rad), R * (1.0 - math.cos(dev)),
+                              1.0 if self.phase3_accel else 0.0])
         from gnc.guidance.peg import PegSettings
         # a fixed number of predictor-corrector passes per update (tolerances 0): a tolerance-based stop would
         # make the steering, hence the on-orbit mass, jump between parameter sets that differ by a difference step

@@ -43,6 +43,9 @@ def add_arguments(p):
     p.add_argument("--dt", type=float, default=1.0, help="predictive integration step [s], 0.1-1.0 (default 1)")
     p.add_argument("--earth-model", choices=("round", "flat"), default="round")
     p.add_argument("--no-sixdof", action="store_true", help="do not fly the design in the 6DOF")
+    p.add_argument("--law-accel", action="store_true",
+                   help="the predictive model's phase-3 balance also carries the attitude law's own acceleration "
+                        "J theta'' (PredictiveModel(phase3_accel=True); session 11, measured, not yet the default)")
     p.add_argument("--tracking", action="store_true",
                    help="the flight software's tracking set (gnc.guidance.atmospheric.TRACKING: blended kick end and "
                         "separation cap in the model and the 6DOF, feed-forwards in the 6DOF); the default since "
@@ -70,9 +73,22 @@ def check_arguments(args) -> None:
         raise InputError("--step-law", True, "not together with --tracking (the tracking set is the default law)")
 
 
+def design_problem(model, mis, shape="bucket", qalpha_limit_Pa_rad=None, q_end_max_Pa=None, q_end_thrust_scale=None):
+    """The DesignProblem ``flightsim design`` solves: the kick by the mission's rule (solved, or its duration), the
+    bound on Q at the end of phase 3 (q_end_max_Pa [Pa], None: none) holding for the vehicle with every thrust
+    times q_end_thrust_scale (None or 1: the nominal one). qalpha_limit_Pa_rad None: the mission's limit."""
+    from gnc.planning.design import DesignProblem
+    qa = mis.q_alpha_limit_Pa_rad if qalpha_limit_Pa_rad is None else qalpha_limit_Pa_rad
+    kq = q_end_thrust_scale
+    return DesignProblem(model, shape, qa, t_kick_s=None if mis.kick_solve else mis.kick_duration_s,
+                         t_kick_guess_s=mis.kick_duration_s, q_end_max_Pa=q_end_max_Pa,
+                         q_end_model=model.with_thrust_scale(kq) if (kq is not None and kq != 1.0
+                                                                     and q_end_max_Pa is not None) else None)
+
+
 def main(args) -> int:
     from flightsim.constants import DEG, PSF, PSF_DEG, SLUG
-    from gnc.planning.design import DesignProblem, design_trajectory
+    from gnc.planning.design import design_trajectory
     from vehicles.loader import load_mission
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -81,17 +97,14 @@ def main(args) -> int:
     ws = mis.design_wind_scale if args.wind_scale is None else args.wind_scale
     tracking = not bool(getattr(args, "step_law", False))
     model = build_model(args.vehicle, mis, ws, args.wind_profile, dt=args.dt, earth_model=args.earth_model,
-                        like_for_like=True, tracking=tracking)
+                        like_for_like=True, tracking=tracking, phase3_accel=bool(getattr(args, "law_accel", False)))
     kq = mis.design_q_end_thrust_scale if args.q_end_thrust_scale is None else args.q_end_thrust_scale
     q_end_max = mis.design_q_end_max_Pa if args.q_end_max is None else args.q_end_max * PSF
     if args.q_end_thrust_scale is not None and q_end_max is None:
         from flightsim.errors import InputError
         raise InputError("--q-end-thrust-scale", args.q_end_thrust_scale,
                          "together with --q-end-max (or the mission's design_q_end_max): it says where that bound holds")
-    problem = DesignProblem(model, args.shape, qa, t_kick_s=None if mis.kick_solve else mis.kick_duration_s,
-                            t_kick_guess_s=mis.kick_duration_s, q_end_max_Pa=q_end_max,
-                            q_end_model=model.with_thrust_scale(kq) if (kq is not None and kq != 1.0
-                                                                        and q_end_max is not None) else None)
+    problem = design_problem(model, mis, args.shape, qa, q_end_max, kq)
     problem.objective(problem.lower[None, :])       # compile outside the timed design
     print(f"design: {args.shape} profile, Q-alpha limit {qa / PSF_DEG:.0f} psf-deg, wind {ws:g} x "
           f"{args.wind_profile or mis.design_wind}, dt {args.dt:g} s")

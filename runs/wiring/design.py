@@ -46,6 +46,8 @@ def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None
     mission's inclination with the plane change and J2 (``phase4_plane='target'``, as ``gnc.fsw.full_ascent.PegPhase4``
     targets), and PEG updated every ``SIXDOF_PEG_UPDATE_S`` (the 6DOF's cycle; the mission's 6 s cycle flies the
     first, cold-start steering for 6 s: -0.65 %). j2 False: the like-for-like phase 4 without the J2 term.
+    model_kw phase3_accel=True: the phase-3 attitude law's own acceleration in the moment balance
+    (``PredictiveModel``; session 11, measured, not the default: ``flightsim design --law-accel``).
     tracking (default True): the blends of the flight software's default law (the tracking set,
     ``gnc.guidance.atmospheric.TRACKING``); False: the former step law (``STEP_LAW``), for a flight flown with it.
 
