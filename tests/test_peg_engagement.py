@@ -115,7 +115,7 @@ def test_peg_sideslip_limit_holds_the_bound_and_keeps_the_elevation(q_hat, yaw_d
     u_I = nav.C_BI.T @ (nav.C_BN @ u_N)
     beta0 = _sideslip_along(u_I, nav.C_BI, nav.C_BN, v_air)
     u = u_I.copy()
-    peg_sideslip_limit_s(b_cap, q_floor, nav, est, u)
+    peg_sideslip_limit_s(b_cap, q_floor, nav, est, u, est.wind)
     beta = _sideslip_along(u, nav.C_BI, nav.C_BN, v_air)
     b_max = b_cap * max(1.0, q_floor / q_hat)
     assert np.linalg.norm(u) == pytest.approx(1.0, abs=1e-12)
@@ -135,5 +135,5 @@ def test_peg_sideslip_limit_off_without_air():
     for b_cap, q in ((0.0, 600.0), (2.5 * DEG, 0.0), (2.5 * DEG, math.nan), (2.5 * DEG, 0.2)):
         nav, est = _messages(q, np.array([-1700.0, -190.0, -520.0]), np.zeros(3))
         u = u0.copy()
-        peg_sideslip_limit_s(b_cap, 10.0, nav, est, u)
+        peg_sideslip_limit_s(b_cap, 10.0, nav, est, u, est.wind)
         assert np.array_equal(u, u0)

@@ -90,7 +90,7 @@ CTRL_STATE = np.dtype([("integ", "f8", (3,)), ("u_cmd", "f8", (3,)), ("u_valid",
                        ("yr", "f8"), ("yr_w", "f8"), ("k_roll", "f8"), ("bz_x", "f8"), ("bl_x", "f8"),
                        ("bz_on", "b1"), ("ma_x", "f8"),
                        ("sc_K", "f8", (3, 3)), ("sc_w", "f8", (36,)), ("sc_g2", "f8", (4, G_MAX, 2)),
-                       ("sc_u", "f8", (3,))],
+                       ("sc_u", "f8", (3,)), ("w4", "f8", (3,)), ("w4_ok", "b1")],
                       align=True)
 """PI integrators (roll, pitch, yaw) [rad s]; the rate-limited phase-4 thrust direction flown (ECI unit
 vector), set, its turn rate [rad/s]; the yaw offset of the sideslip relief flown [rad] and its rate [rad/s]
@@ -737,7 +737,7 @@ def blend_direction_s(p, s, dt, nav, onb, u_tgt, u_out):
 
 
 @njit(**JIT)
-def peg_sideslip_limit_s(b_cap, q_floor, nav, est, u):
+def peg_sideslip_limit_s(b_cap, q_floor, nav, est, u, wind):
     """Yaw steering phased in as Q falls (phase 4): the guidance direction u (3,) (ECI unit vector) turned about
     the local vertical, in place, so that the sideslip of the attitude flown along it (trimmed thrust axis on u,
     body y horizontal: ``attitude_errors_w``) obeys ``|beta| <= b_cap max(1, q_floor / Q_hat)``; its elevation is
@@ -764,7 +764,7 @@ def peg_sideslip_limit_s(b_cap, q_floor, nav, est, u):
     b_max = b_cap * max(1.0, q_floor / q)
     if b_max >= 0.5 * math.pi:
         return
-    v0, v1, v2 = nav.v_N[0] - est.wind[0], nav.v_N[1] - est.wind[1], nav.v_N[2] - est.wind[2]
+    v0, v1, v2 = nav.v_N[0] - wind[0], nav.v_N[1] - wind[1], nav.v_N[2] - wind[2]
     vh = math.sqrt(v0 * v0 + v1 * v1)
     V = math.sqrt(vh * vh + v2 * v2)
     if not (vh > 1.0):
@@ -799,8 +799,13 @@ def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
     (gnc.fsw.messages; cmd.u_I is replaced by the direction flown); delta_out (G,2) the commanded deflections [rad],
     written.
     """
+    # the phase-3 guidance's held wind estimate (taken at Q_hat 5 kPa: gnc.guidance.atmospheric's velocity-following
+    # yaw), kept for the phase-4 bound: the air-data estimate frozen at the end of phase 3 is its low-Q value
+    if not cmd.steer_dir and cmd.vf_held:
+        s.w4[0], s.w4[1], s.w4[2] = cmd.vf_wind[0], cmd.vf_wind[1], cmd.vf_wind[2]
+        s.w4_ok = True
     if cmd.steer_dir and p.b4 > 0.0:
-        peg_sideslip_limit_s(p.b4, p.q4, nav, est, cmd.u_I)
+        peg_sideslip_limit_s(p.b4, p.q4, nav, est, cmd.u_I, s.w4 if s.w4_ok else est.wind)
     if cmd.steer_dir and p.u_rate < math.inf:
         u = s.sc_u
         blend_direction_s(p, s, dt, nav, onb, cmd.u_I, u)

@@ -99,6 +99,7 @@ CMD = _dt([
     ("yr_lead", "f8"), ("yr_tau", "f8"),        # its lead time [s] and rate-filter time constant [s]
     ("yr_follow", "f8"),                        # weight of the velocity-following yaw before PEG [0, 1]
     ("beta_vf", "f8"),                          # the sideslip it follows [rad] (held wind estimate)
+    ("vf_wind", "f8", (3,)), ("vf_held", "b1"), # that held wind estimate [m/s, NED] and whether it is held
 ])
 """Guidance command (guidance blocks; phase 4 may be a user's block)."""
 

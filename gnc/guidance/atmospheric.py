@@ -464,6 +464,8 @@ def steer_with_load_relief(p, s, ts, nav, est, up, ux, cmd):
     cmd.yaw_relief = steer and (p.lr_lat > 0 or p.vf_on > 0)
     cmd.yr_follow = w_vf
     cmd.beta_vf = b_vf
+    cmd.vf_held = s.vf_held
+    cmd.vf_wind[0], cmd.vf_wind[1], cmd.vf_wind[2] = s.vf_wind[0], s.vf_wind[1], s.vf_wind[2]
     cmd.beta_hat = b_hat
     cmd.beta_lim = b_lim
     cmd.yr_rate = p.lr_yr_rate
