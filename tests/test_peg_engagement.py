@@ -106,7 +106,9 @@ def test_peg_sideslip_limit_holds_the_bound_and_keeps_the_elevation(q_hat, yaw_d
     from gnc.control.attitude import peg_sideslip_limit_s
     b_cap, q_floor = 2.5 * DEG, 10.0
     v_N, wind = np.array([-1700.0, -190.0, -520.0]), np.array([31.0, 4.0, 0.0])
-    nav, est = _messages(q_hat, v_N, wind)
+    # the message's wind estimate is off by a low-Q air-data error (160 m/s, Monte Carlo run 1918's size): the bound
+    # is held against the wind the call is given (the guidance's held estimate), not est.wind
+    nav, est = _messages(q_hat, v_N, wind + np.array([160.0, -70.0, 0.0]))
     v_air = v_N - wind
     chi, gam = math.atan2(v_air[1], v_air[0]), math.atan2(-v_air[2], math.hypot(v_air[0], v_air[1]))
     el = gam + 6.0 * DEG                                             # a direction above the velocity, yawed
@@ -115,7 +117,7 @@ def test_peg_sideslip_limit_holds_the_bound_and_keeps_the_elevation(q_hat, yaw_d
     u_I = nav.C_BI.T @ (nav.C_BN @ u_N)
     beta0 = _sideslip_along(u_I, nav.C_BI, nav.C_BN, v_air)
     u = u_I.copy()
-    peg_sideslip_limit_s(b_cap, q_floor, nav, est, u, est.wind)
+    peg_sideslip_limit_s(b_cap, q_floor, nav, est, u, wind)
     beta = _sideslip_along(u, nav.C_BI, nav.C_BN, v_air)
     b_max = b_cap * max(1.0, q_floor / q_hat)
     assert np.linalg.norm(u) == pytest.approx(1.0, abs=1e-12)
