@@ -179,3 +179,8 @@ def test_guidance_block_holds_the_wind_estimate_below_its_q_and_commands_the_wei
     assert cmd.yaw_relief
     bh, bv, w = frame(T_END - 1.0, 5.0, 0.0)                # no air: no weight
     assert w == 0.0
+    # the held estimate goes out in the command, in phase 4 too (the block runs every frame): the control block
+    # bounds PEG's sideslip against it (gnc.control.attitude.control, peg_sideslip_limit_s)
+    s["phase"] = 4.0
+    frame(T_END + 20.0, 50.0, -40.0)
+    assert cmd.vf_held and tuple(cmd.vf_wind) == (0.0, 100.0, 0.0)

@@ -90,7 +90,7 @@ CTRL_STATE = np.dtype([("integ", "f8", (3,)), ("u_cmd", "f8", (3,)), ("u_valid",
                        ("yr", "f8"), ("yr_w", "f8"), ("k_roll", "f8"), ("bz_x", "f8"), ("bl_x", "f8"),
                        ("bz_on", "b1"), ("ma_x", "f8"),
                        ("sc_K", "f8", (3, 3)), ("sc_w", "f8", (36,)), ("sc_g2", "f8", (4, G_MAX, 2)),
-                       ("sc_u", "f8", (3,)), ("w4", "f8", (3,)), ("w4_ok", "b1")],
+                       ("sc_u", "f8", (3,))],
                       align=True)
 """PI integrators (roll, pitch, yaw) [rad s]; the rate-limited phase-4 thrust direction flown (ECI unit
 vector), set, its turn rate [rad/s]; the yaw offset of the sideslip relief flown [rad] and its rate [rad/s]
@@ -799,13 +799,11 @@ def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
     (gnc.fsw.messages; cmd.u_I is replaced by the direction flown); delta_out (G,2) the commanded deflections [rad],
     written.
     """
-    # the phase-3 guidance's held wind estimate (taken at Q_hat 5 kPa: gnc.guidance.atmospheric's velocity-following
-    # yaw), kept for the phase-4 bound: the air-data estimate frozen at the end of phase 3 is its low-Q value
-    if not cmd.steer_dir and cmd.vf_held:
-        s.w4[0], s.w4[1], s.w4[2] = cmd.vf_wind[0], cmd.vf_wind[1], cmd.vf_wind[2]
-        s.w4_ok = True
+    # the phase-4 bound against the guidance's wind estimate held from Q_hat 5 kPa (cmd.vf_wind, written by the
+    # steering block in every phase: gnc.guidance.atmospheric's velocity-following yaw), not the air-data estimate
+    # frozen at its low-Q value at the end of phase 3; the estimate where no wind is held (no such steering block)
     if cmd.steer_dir and p.b4 > 0.0:
-        peg_sideslip_limit_s(p.b4, p.q4, nav, est, cmd.u_I, s.w4 if s.w4_ok else est.wind)
+        peg_sideslip_limit_s(p.b4, p.q4, nav, est, cmd.u_I, cmd.vf_wind if cmd.vf_held else est.wind)
     if cmd.steer_dir and p.u_rate < math.inf:
         u = s.sc_u
         blend_direction_s(p, s, dt, nav, onb, cmd.u_I, u)

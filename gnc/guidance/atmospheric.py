@@ -68,7 +68,7 @@ GUID_PARAMS = np.dtype([
 """Parameters of the phase 1-3 guidance blocks (``AtmosphericGuidanceConfig`` in SI, see ``guidance_params``;
 ``alpha_lag`` [s], the ramp lag of the flight software's angle-of-attack filter, is set by the flight software that
 owns the filter, ``gnc.fsw.atmospheric_phases``; 0 here). ``vf_on`` (1: on), ``vf_r1``, ``vf_r2``, ``vf_qmin``, ``vf_qw`` [Pa]:
-the phase-3 velocity-following yaw above the winds (``yaw_follow_weight_s``)."""
+the phase-3 velocity-following yaw before PEG engagement (``yaw_follow_weight_s``)."""
 
 GUID_STATE = np.dtype([
     ("phase", "f8"), ("t_kick0", "f8"), ("lim_started", "b1"), ("lr_active", "b1"), ("q_max", "f8"),
@@ -714,7 +714,8 @@ class AtmosphericGuidanceConfig:
     4's yaw out of the relative wind is bounded while the air loads the vehicle and phased in as Q falls: PEG's
     direction is turned about the local vertical so that the sideslip of the attitude flown along it stays within
     ``peg_sideslip_max_rad max(1, q_floor / Q_hat)`` (``gnc.control.attitude.peg_sideslip_limit_s``; default 2 deg
-    and 10 Pa, the Q floor of the sideslip counted after PEG engagement; 0: PEG's direction as it comes. Without it
+    and 10 Pa, the Q floor of the sideslip counted after PEG engagement; 0: PEG's direction as it comes; the
+    relative wind with the wind estimate held at yaw_follow_wind_q_pa when yaw_follow is on). Without it
     the sideslip grew with PEG's yaw steering to 3.8 deg at Q = 21 Pa in the thrust -2 % flight; with it the four
     acceptance cases keep <= 2.13 deg for 1-17 kg of on-orbit mass, README closed-loop ascent).
     yaw_follow, yaw_follow_window_s (t1, t2) [s], yaw_follow_q_min_pa [Pa]: the velocity-following yaw before PEG

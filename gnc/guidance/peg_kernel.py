@@ -474,18 +474,6 @@ def _steer(st, t):
 
 
 @_jit
-def _steer_row(st, i, t):
-    """``_steer(st[i], t)`` read in place from row i (the same arithmetic): the frame loops call it for every run
-    and frame, and a row view ``st[i]`` costs a reference count increment and decrement each (numba's runtime)."""
-    dt = t - st[i, S_TLAM]
-    ux, uy, uz, ok = _unit(st[i, S_LAM] + st[i, S_LAMD] * dt, st[i, S_LAM + 1] + st[i, S_LAMD + 1] * dt,
-                           st[i, S_LAM + 2] + st[i, S_LAMD + 2] * dt)
-    if not ok:
-        return st[i, S_UOUT], st[i, S_UOUT + 1], st[i, S_UOUT + 2]
-    return ux, uy, uz
-
-
-@_jit
 def _cold_start(t, r, v, m, a_sens, tgt, ph, st, mu, seg):
     """Initial guesses. The cut-off point lies in the target plane, ahead of the current position by the range
     angle flown in a t_go at the mean of the current horizontal and the target speeds; v_go is the target
@@ -715,7 +703,7 @@ def steer_batch(t, st, out):
     for i in range(st.shape[0]):
         s = int(st[i, S_STATUS])
         if st[i, S_INIT] > 0.5 and s != ST_CUTOFF:
-            ux, uy, uz = _steer_row(st, i, t)
+            ux, uy, uz = _steer(st[i], t)
         else:
             ux = st[i, S_UOUT]
             uy = st[i, S_UOUT + 1]
@@ -782,7 +770,7 @@ def frame_batch(t, dt_frame, t_hold, fpu, r, v, m, a_sens, dvs, use_dvs, active,
                 cut[i] = True
         s = int(st[i, S_STATUS])
         if st[i, S_INIT] > 0.5 and s != ST_CUTOFF and not cut[i]:
-            ux, uy, uz = _steer_row(st, i, t + t_hold)
+            ux, uy, uz = _steer(st[i], t + t_hold)
             st[i, S_UOUT] = ux
             st[i, S_UOUT + 1] = uy
             st[i, S_UOUT + 2] = uz

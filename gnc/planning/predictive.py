@@ -195,10 +195,10 @@ ATM_SLOPE_DH_M = 250.0
 
 
 @njit(**JIT)
-def _ln_rho_at(atm_s, atm_tab, h):
-    """ln of the density [kg/m^3] of the log-linear atmosphere table at altitude h [m] (the table's own lookup;
-    the first row below it, the last row's value above its top: only differences are taken)."""
-    xg = h / (1.0 + h * atm_s[4])
+def _atm_segment(atm_s, xg):
+    """(u, ia, fr) of the uniform atmosphere table at the geopotential coordinate xg = h / (1 + h / r0): the grid
+    coordinate u (>= 0), the row below and the fraction to the next (the first row below the table, the last
+    segment's end above its top)."""
     na = int(atm_s[3])
     u = (xg - atm_s[0]) / atm_s[1]
     if u < 0.0:
@@ -209,6 +209,14 @@ def _ln_rho_at(atm_s, atm_tab, h):
     fr = u - ia
     if fr > 1.0:
         fr = 1.0
+    return u, ia, fr
+
+
+@njit(**JIT)
+def _ln_rho_at(atm_s, atm_tab, h):
+    """ln of the density [kg/m^3] of the log-linear atmosphere table at altitude h [m] (the table's own lookup,
+    _atm_segment: the first row below it, the last row's value above its top; only differences are taken)."""
+    _u, ia, fr = _atm_segment(atm_s, h / (1.0 + h * atm_s[4]))
     return atm_tab[2, ia] + fr * (atm_tab[2, ia + 1] - atm_tab[2, ia])
 
 
@@ -304,13 +312,7 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
         rho = 0.0
         a_s = atm_tab[3, na - 1]
     else:
-        u = (xg - atm_s[0]) / atm_s[1]
-        if u < 0.0:
-            u = 0.0
-        ia = int(u)
-        if ia > na - 2:
-            ia = na - 2
-        fr = u - ia
+        u, ia, fr = _atm_segment(atm_s, xg)        # below the table's top: fr's clamp idle (but for round-off)
         p_a = math.exp(atm_tab[1, ia] + fr * (atm_tab[1, ia + 1] - atm_tab[1, ia]))
         rho = math.exp(atm_tab[2, ia] + fr * (atm_tab[2, ia + 1] - atm_tab[2, ia]))
         a_s = atm_tab[3, ia] + fr * (atm_tab[3, ia + 1] - atm_tab[3, ia])
@@ -572,46 +574,37 @@ def _q_and_rate(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, limc,
 
 
 @njit(**JIT)
-def _law_accel(t, X, Z, VX, VZ, prop, p2, mdot_e, ef, eb, att, phase, flat, pr, cfg, t_kick0, limc, cfgi, steer,
+def _law_accel(t, X, Z, VX, VZ, prop, p2, mdot_e, eb, att, phase, flat, pr, cfg, t_kick0, limc, cfgi, steer,
                mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag):
     """Phase 3: the acceleration [rad/s^2] of the attitude law theta = gamma_air + alpha_cmd that the model flies
-    with perfect control, d(law_d)/dt, by the difference (law_d(t + ef) - law_d(t - eb)) / (ef + eb) [s] along the
+    with perfect control, d(law_d)/dt, by the backward difference (law_d(t) - law_d(t - eb)) / eb [s] along the
     state's own rate (position and velocity by the velocity and the acceleration, propellant by the mass flows
     mdot_e). The law's rate law_d comes from _rhs (diag[D_LAWD]; these evaluations leave the acceleration term
     out). Its moment J theta'' enters the balance (the 6DOF's loop flies it: the gravity turn's -0.014 to -0.018
-    deg/s^2 at 20-25 s on the A.L.S. design, the Q-alpha limit's transients). The offsets are 1 s, not a small
-    step, so that kinks of the law's rate inside a step (the aerodynamic tables' nodes) are spread over 2 s
-    instead of read as spikes where the RK stages happen to fall; the driver shortens them so that they never
-    cross a located event (the Q-alpha clip's start and end, maximum Q, the blends' and the separation cap's
+    deg/s^2 at 20-25 s on the A.L.S. design, the Q-alpha limit's transients). The offset is 1 s, not a small
+    step, so that kinks of the law's rate inside a step (the aerodynamic tables' nodes) are spread over 1 s
+    instead of read as spikes where the RK stages happen to fall; the driver shortens it so that it never
+    crosses a located event (the Q-alpha clip's start and end, maximum Q, the blends' and the separation cap's
     edges: step boundaries where the law's rate jumps). The wind's and the density's altitude gradients in law_d
     are smoothed (_wind_slope_smooth, ATM_SLOPE_DH_M) so that law_d has no jumps between events. p2
-    (n_elements,) scratch. Returns 0 if ef + eb < 1e-6 s."""
+    (n_elements,) scratch. Returns 0 if eb < 1e-6 s."""
     diag[D_LAWDD] = np.nan
     aX, aZ = _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, limc, cfgi, steer,
                   mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                   atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
-    if ef + eb < 1e-6:
+    if eb < 1e-6:
         return 0.0
     l0 = diag[D_LAWD]
-    lp = l0
-    lm = l0
-    for side in range(2):
-        h = ef if side == 0 else -eb
-        if h == 0.0:
-            continue
-        for k in range(prop.shape[0]):
-            p2[k] = prop[k] - mdot_e[k] * h
-            if mdot_e[k] > 0.0 and p2[k] < 1e-12 * mdot_e[k]:
-                p2[k] = 1e-12 * mdot_e[k]
-        _rhs(t + h, X + h * VX + 0.5 * h * h * aX, Z + h * VZ + 0.5 * h * h * aZ, VX + h * aX, VZ + h * aZ, p2, att,
-             phase, flat, pr, cfg, t_kick0, limc, cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha,
-             ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
-        if side == 0:
-            lp = diag[D_LAWD]
-        else:
-            lm = diag[D_LAWD]
-    return (lp - lm) / (ef + eb)
+    h = -eb
+    for k in range(prop.shape[0]):
+        p2[k] = prop[k] - mdot_e[k] * h
+        if mdot_e[k] > 0.0 and p2[k] < 1e-12 * mdot_e[k]:
+            p2[k] = 1e-12 * mdot_e[k]
+    _rhs(t + h, X + h * VX + 0.5 * h * h * aX, Z + h * VZ + 0.5 * h * h * aZ, VX + h * aX, VZ + h * aZ, p2, att,
+         phase, flat, pr, cfg, t_kick0, limc, cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha,
+         ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+    return (l0 - diag[D_LAWD]) / eb
 
 
 # ----------------------------------------------------------------------------- PEG (planar, point mass)
@@ -1157,9 +1150,8 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                 if phase == 3 and cf[C_P3ACC] > 0.5 and cf[C_P3RATE] > 0.5:
                     # the attitude law's acceleration at this stage (_law_accel): over the past LAW_ACCEL_DT_S,
                     # not before the last located event (the next one is not known yet)
-                    ef = 0.0
                     eb = min(LAW_ACCEL_DT_S, t + ts - t_ev)
-                    diag[D_LAWDD] = _law_accel(t + ts, Xs, Zs, VXs, VZs, p1, p2, mdot_e, ef, eb, att, phase, flat, pr, cf, t_kick0, limc,
+                    diag[D_LAWDD] = _law_accel(t + ts, Xs, Zs, VXs, VZs, p1, p2, mdot_e, eb, att, phase, flat, pr, cf, t_kick0, limc,
                                                cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha,
                                                ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_tail, mp, Tg,
                                                on, col, diag)
