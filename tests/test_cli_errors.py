@@ -127,6 +127,7 @@ CASES = [
     (["design", "--wind-scale", "-0.6"], ["--wind-scale"]),
     (["design", "--wind-profile", "van96"], ["--wind-profile", "van96"]),
     (["design", "--tracking", "--step-law"], ["--step-law", "--tracking"]),
+    (["design", "--law-accel", "--no-law-accel"], ["--no-law-accel", "--law-accel"]),
     (["replan", "--qalpha-min", "5000"], ["--qalpha-max", "--qalpha-min"]),
     (["replan", "--times", "-1"], ["--times", "-1.0"]),
     (["replan", "--design-shape", "88", "14", "45"], ["--design-shape ALPHA_2", "45"]),

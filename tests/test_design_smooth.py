@@ -21,10 +21,13 @@ from gnc.planning.optimizer import hessian_preconditioner, minimize_cg
 # load_vehicle_for_mission), the blends of the flight software's default law (the tracking set: 4 s kick end, 10 s
 # separation-cap entry), the phase-3 attitude rate and acceleration in the moment balance (pitch damping, the blend's
 # J theta'') and phase 4 about the geocentre (session 9), PEG's last update at t_go >= 1 s with the cut-off speed's
-# residual in the mass (session 10): 159,596 kg, alpha_2 on the flight software's 15 deg cap
-# (reached from test_design_converges_on_the_gradient's start; the model without the session-9 terms: 85.143 / 9.078 /
+# residual in the mass (session 10), the phase-3 law's own acceleration J theta'' in the balance with the session-12
+# located events (the atmosphere's top, the alpha law on the RK step's branch; build_model's default since session
+# 12): 159,597 kg, alpha_2 on the flight software's 15 deg cap (reached from test_design_converges_on_the_gradient's
+# start: 8 iterations, gradient 4.46e5 -> 42; session 10's model without the law's acceleration: 84.280 / 9.617 /
+# 15.0 deg, 159,596 kg, the same ridge, flat along its length; the model without the session-9 terms: 85.143 / 9.078 /
 # 15.0 deg, 159,512 kg; session 8 with the payload 3,000 lb lighter: 84.823 / 9.300 / 15.0 deg, 159,457 kg)
-X_OPT = np.array([84.27979713480906, 9.617250962215339, 15.0]) * DEG
+X_OPT = np.array([85.28190568, 8.8468572, 15.0]) * DEG
 
 
 @pytest.fixture(scope="module")
@@ -51,29 +54,36 @@ def test_objective_has_no_step_quantisation(thesis_problem, j):
     # by whole integration steps gives jumps of 0.1-1 kg in F (the Q-alpha switch before issue 17.1: max |d3F|
     # 0.029 kg in theta_f, 0.054 kg in alpha_1, and the unlocated clip ends up to 1.3 kg in F over 0.1 deg). With
     # every event located the rest is the O(dt^2) error of linear table nodes crossed inside 1-s steps: measured
-    # max 0.0071 / 0.014 kg (PEG at 120 s), 0.0182 / 0.0182 kg at this optimum (PEG at 143.2 s, the separation
-    # window's 1 deg cap in the model); 0.02 kg is the bound.
+    # max 0.0071 / 0.014 kg (PEG at 120 s), 0.0182 / 0.0182 kg at session 10's optimum (PEG at 143.2 s, the separation
+    # window's 1 deg cap in the model); session 12 (the law's acceleration, the atmosphere's top and the alpha law's
+    # branch located) 0.0004 / 0.0007 kg at this optimum, up to 0.017 kg elsewhere (test_command_objective_is_smooth_
+    # at_its_design); 0.02 kg is the bound.
     d3 = _third_differences(thesis_problem, j)
     assert np.max(np.abs(d3)) < 0.02
 
 
 def test_objective_is_smooth_where_cut_off_crosses_a_peg_update(lfl_problem):
     # Phase 4 updates PEG every 1 s and cuts off at the time its last update predicts. Along this scan of theta_f
-    # (1e-3 deg steps at a lofted bounded design, 89.38 / 6.16 / 6.27 deg) the cut-off moves 96 ms and crosses an
-    # update time once (asserted). Before session 10 an update was made there with t_go -> 0, which steered the
-    # thrust far off the velocity for the last milliseconds, and the final speed was whatever that last
-    # prediction left: second differences of the mass up to 3.4 kg (the bounded design's optimizer stopped on "no
-    # decrease" at |g| 3.9e3). Now the last update has t_go >= the update period and the mass is corrected for the
-    # speed left to the target (predictive.py): measured max |d2| 0.045 kg (the smooth curvature along theta_f plus
-    # the linear table nodes' O(dt^2) noise, ~0.02 kg); 0.1 kg is the bound
+    # (1e-3 deg steps at a lofted bounded design, 89.32-89.36 / 6.16 / 6.27 deg) the cut-off moves 96 ms and crosses an
+    # update time once (asserted; session 12 moved the scan 0.045 deg down in theta_f, where the model with the law's
+    # acceleration crosses one: at session 10's 89.3846 it no longer does). Before session 10 an update was made there
+    # with t_go -> 0, which steered the thrust far off the velocity for the last milliseconds, and the final speed was
+    # whatever that last prediction left: second differences of the mass up to 3.4 kg (the bounded design's optimizer
+    # stopped on "no decrease" at |g| 3.9e3). Now the last update has t_go >= the update period and the mass is
+    # corrected for the speed left to the target (predictive.py): measured (session 12) second differences -0.027 kg
+    # (the smooth curvature along theta_f) with deviations from their median up to 0.0045 kg, at the crossing (before
+    # session 12's located events 0.008 kg here: the jumps where an RK stage crossed the atmosphere's top). Bounds:
+    # |d2| 0.05 kg, deviation 0.01 kg (the linear table nodes' O(dt^2) noise, test_command_objective_is_smooth...)
     n = 41
-    X = np.tile(np.array([89.3846, 6.1597, 6.2652]) * DEG, (n, 1))
+    X = np.tile(np.array([89.3396, 6.1597, 6.2652]) * DEG, (n, 1))
     X[:, 0] += (np.arange(n) - n // 2) * 1e-3 * DEG
     r = lfl_problem.evaluate(X)
     assert np.all(r.status == 0)
     k = np.floor(r.t_final_s - lfl_problem.model.t_peg_s + 1e-9)
     assert np.count_nonzero(np.diff(k)) == 1               # the scan crosses one update time
-    assert np.max(np.abs(np.diff(r.on_orbit_mass_kg, 2))) < 0.1
+    d2 = np.diff(r.on_orbit_mass_kg, 2)
+    assert np.max(np.abs(d2)) < 0.05
+    assert np.max(np.abs(d2 - np.median(d2))) < 0.01
     # the correction: an inserted run's v_residual is the speed left to the target, centimetres per second
     assert np.all(np.abs(r.v_residual_m_s) < 0.1)
 
@@ -194,7 +204,8 @@ def test_site_radius_is_the_sixdof_sites():
 def test_like_for_like_prediction_matches_the_sixdof(lfl_problem):
     # issue 17.1 / 20 acceptance: the design model of `flightsim design` within 0.2 % of the 6DOF flying the design
     # from lift-off. Measured in session 9 at the optimum with the 3,000 lb reserve (84.92 / 9.09 / 15.0 deg):
-    # 159,542 kg predicted, 159,475 kg flown, -0.04 %. The error budget behind the 0.2 % bound: what the model
+    # 159,542 kg predicted, 159,475 kg flown, -0.04 %; session 12 at this X_OPT: 159,597 kg predicted, 159,491 kg
+    # flown (+0.066 %; session 10's X_OPT 84.28 / 9.62 / 15.0 on session 12's model: 159,557 against 159,535 kg). The error budget behind the 0.2 % bound: what the model
     # leaves out is the 6DOF's attitude-tracking lag in the kick-end blend (the loop's frame hold and actuator lag,
     # e_pitch up to -0.05 deg at 18-19 s; model restarts put it at ~0.2 % on the lofted default shape 89.43 / 6.26 /
     # 5.96 deg, whose near-vertical path amplifies it, and below 0.1 % on this one) and the raw alpha estimate's
@@ -243,70 +254,119 @@ def test_q_end_bound(lfl_problem):
     assert F2 - F0 == pytest.approx(pen, rel=1e-12)
 
 
+# The mission file's default shape (vehicles/als/mission.toml [guidance], tagged DESIGNED): session 10's optimum of
+# `flightsim design --wind-scale 0.6 --qalpha-limit 2750` (with the mission's Q_end bound), kept in session 12 (see
+# X_CMD)
+X_BOUNDED = np.array([89.39854, 6.40546, 4.06940]) * DEG
+# The optimum of that command on session 12's model (the law's acceleration on, the located events): measured
+# 89.39350 / 6.37114 / 4.09781 deg, 157,291 kg predicted, converged on the projected gradient (2.66e5 -> 6.8, 70
+# iterations); the 6DOF flying it 157,175 kg (-0.07 %). 0.005 / 0.034 / 0.028 deg from X_BOUNDED, which stays the
+# default: flown in the 6DOF, X_CMD carries +413 kg in the design wind, +178 kg in 1.0 x Van69 and +444 kg with thrust
+# +2 %, but -500 kg with thrust -2 % (the flyability case the Q_end bound stands for), whose PEG engagement Q rises
+# from 1.51 to 1.80 kPa; a change of the flown default wants the Monte Carlo pair re-measured (README, trajectory design)
+X_CMD = np.array([89.39350, 6.37114, 4.09781]) * DEG
+
+
 def test_mission_default_shape_trades_mass_for_a_low_engagement_q(lfl_problem):
     # the bounded design: the optimum of `flightsim design --wind-scale 0.6 --qalpha-limit 2750` with the mission's
     # bound on Q at the end of phase 3 (PEG engagement) for the vehicle with thrust -2 % (design_q_end_max 30 psf =
-    # 1,436 Pa, design_q_end_thrust_scale 0.98), X_BOUNDED below = the mission file's default shape
-    # (vehicles/als/mission.toml [guidance], tagged DESIGNED; session 10: 157,205 kg predicted, converged 6.7e5 -> 35;
-    # 6DOF 156,757 kg). With session 9's 60 psf bound the optimum on this model was 89.382 / 6.160 / 6.308 deg
-    # (158,544 kg), whose thrust -2 % flight in the full headwind engages PEG at 5.8 kPa and runs dry (README,
-    # trajectory design). Against the unbounded optimum X_OPT (whose flatter path reaches PEG engagement at high Q
-    # with thrust -2 %) the bounded design gives up mass for a lofted path: measured Q_end with thrust -2 % 1,531 Pa
-    # (on the bound; the quadratic penalty leaves it 95 Pa above) against X_OPT's 22.4 kPa (whose core then runs dry
-    # before insertion in the model), and nominally 364 Pa against 993 Pa, for 1.50 % of the on-orbit mass (157,205
-    # against 159,596 kg); the former default 86.45 / 8.18 / 8.35 deg: 11.8 kPa with thrust -2 %
+    # 1,436 Pa, design_q_end_thrust_scale 0.98): X_CMD, and the mission file's default X_BOUNDED (session 10's). With
+    # session 9's 60 psf bound the optimum on session 10's model was 89.382 / 6.160 / 6.308 deg (158,544 kg), whose
+    # thrust -2 % flight in the full headwind engages PEG at 5.8 kPa and runs dry (README, trajectory design). Against
+    # the unbounded optimum X_OPT (whose flatter path reaches PEG engagement at high Q with thrust -2 %) the bounded
+    # design gives up mass for a lofted path: measured (session 12) Q_end with thrust -2 % 1,528 Pa at X_CMD (on the
+    # bound; the quadratic penalty leaves it 92 Pa above) and 1,339 Pa at X_BOUNDED, against X_OPT's 20.3 kPa (whose
+    # core then runs dry before insertion in the model), and nominally 373 / 335 Pa against 994 Pa, for 1.4 / 1.7 % of
+    # the on-orbit mass (157,292 / 156,891 against 159,597 kg)
     from vehicles.loader import load_mission
     mis = load_mission("als")
-    x = np.array([89.39854, 6.40546, 4.06940]) * DEG      # X_BOUNDED
-    X = np.array([x, X_OPT])
+    X = np.array([X_CMD, X_OPT, X_BOUNDED])
     r = lfl_problem.evaluate(X)
-    # the lofted design touches the flight-path bound (Earth-relative path past 90 deg, DesignProblem's penalty):
-    # measured 1.9 kg of penalty against the optimum's 2.4 t of mass traded; X_OPT none
+    # the lofted designs touch the flight-path bound (Earth-relative path past 90 deg, DesignProblem's penalty):
+    # measured 1.9 / 2.8 kg of penalty against the 1.4-1.7 % of mass traded; X_OPT none
     assert np.all(r.status == 0) and r.flight_path_excess[1] == 0.0
-    assert lfl_problem.flight_path_weight * r.flight_path_excess[0] < 5.0
+    assert np.all(lfl_problem.flight_path_weight * r.flight_path_excess[[0, 2]] < 5.0)
     rd = lfl_problem.model.with_thrust_scale(mis.design_q_end_thrust_scale).run(lfl_problem.rows(X))
-    # the bound holds to the penalty's give (w = 1e-2 per Pa^2 against dm/dQ_end ~ 1.9 kg/Pa: 95 Pa measured at this
-    # bound, 25 Pa at 60 psf; 100 Pa allowed)
-    assert abs(rd.q_end_Pa[0] - mis.design_q_end_max_Pa) < 100.0
+    # the optimum's bound holds to the penalty's give (w = 1e-2 per Pa^2 against dm/dQ_end ~ 1.9 kg/Pa: 92 Pa
+    # measured at this bound, 25 Pa at 60 psf; 100 Pa allowed); the default lies below it
+    assert 0.0 < rd.q_end_Pa[0] - mis.design_q_end_max_Pa < 100.0
+    assert rd.q_end_Pa[2] < mis.design_q_end_max_Pa
     assert rd.q_end_Pa[1] > 2.0 * rd.q_end_Pa[0]
     assert r.q_end_Pa[0] < 0.7 * r.q_end_Pa[1]
     assert 0.98 * r.on_orbit_mass_kg[1] < r.on_orbit_mass_kg[0] < r.on_orbit_mass_kg[1]
+    # the default gives up mass against the command's optimum (401 kg measured; the objective 317 kg, the Q_end
+    # penalty of X_CMD's 92 Pa over the bound taken off)
+    assert r.on_orbit_mass_kg[2] < r.on_orbit_mass_kg[0]
+    F = lfl_problem.objective(X[[0, 2]])
+    assert F[0] < F[1]
 
 
-def test_law_acceleration_closes_the_command_designs_gap_to_the_sixdof():
-    # issue 17.1's residual for the command users run (`flightsim design --wind-scale 0.6 --qalpha-limit 2750`, the
-    # mission's Q_end bound): its design (X_BOUNDED below, the mission file's default shape) is predicted by the default
-    # model 0.28 % above the 6DOF flying it (157,205 against 156,757 kg). The cause (session 11): perfect control of
-    # theta = gamma_air + alpha_cmd needs the law's own acceleration J theta'' (the gravity turn's -0.014 to -0.018
-    # deg/s^2 at 20-25 s, the Q-alpha limit's transients), which the 6DOF's loop flies and the model's balance left
-    # out outside the kick-end blend, so its gimbal sat off the flight's. With it (PredictiveModel(phase3_accel=True),
-    # `flightsim design --law-accel`) the same design is predicted at 156,858 kg: -0.064 % (measured). Error budget of
-    # what the model still leaves out (session 11): the 6DOF's attitude lag in the kick-end blend (e_pitch to -0.047
-    # deg at 19 s; the blend flown 0.08 s late moves the model by 0.08 %), the alpha estimate's 0.013 deg residual at
-    # 20-60 s, < 0.03 % after 60 s: below 0.15 %, so the acceptance's 0.2 % is the bound. Without the term: -0.285 %.
+def test_command_design_agrees_with_the_sixdof():
+    # issue 17.1's acceptance for the command users run (`flightsim design --wind-scale 0.6 --qalpha-limit 2750`, the
+    # mission's Q_end bound): its design X_CMD predicted within 0.2 % of the 6DOF flying it from lift-off. Measured
+    # (session 12): 157,291 kg predicted, 157,175 kg flown (+0.074 %); the mission's default X_BOUNDED 156,891 against
+    # 156,760 kg (+0.083 %). History: session 10's model predicted X_BOUNDED 0.28 % above the 6DOF (157,205 kg):
+    # perfect control of theta = gamma_air + alpha_cmd needs the law's own acceleration J theta'' (the gravity turn's
+    # -0.014 to -0.018 deg/s^2 at 20-25 s, the Q-alpha limit's transients), which the 6DOF's loop flies and the
+    # model's balance left out outside the kick-end blend (PredictiveModel(phase3_accel=True), session 11: 156,858 kg,
+    # -0.064 %, then not the default: its design stopped on 'no decrease'). Session 12 made it the default with the
+    # events that made its objective kink located: 156,891 kg (the law's acceleration no longer read across the
+    # Q-alpha clip's start in the second after it, where a Taylor-extrapolated state fell on the other branch: a
+    # 0.18 deg gimbal spike at 44.9 s). Error budget of what the model still leaves out (session 11): the 6DOF's
+    # attitude lag in the kick-end blend (e_pitch to -0.047 deg at 19 s; the blend flown 0.08 s late moves the model
+    # by 0.08 %), the alpha estimate's 0.013 deg residual at 20-60 s, < 0.03 % after 60 s: below 0.15 %, so the
+    # acceptance's 0.2 % is the bound.
     from gnc.planning.design import _designed
     from runs.commands.design import build_model, design_problem
     from runs.wiring.ascent import fly_design
     from vehicles.loader import load_mission
     mis = load_mission("als")
-    model = build_model("als", mis, 0.6, like_for_like=True, phase3_accel=True)
+    model = build_model("als", mis, 0.6, like_for_like=True)
+    assert model.phase3_accel                            # the default of the design command's model
     problem = design_problem(model, mis, "bucket", 2750 * PSF_DEG, mis.design_q_end_max_Pa,
                              mis.design_q_end_thrust_scale)
-    x = np.array([89.39854, 6.40546, 4.06940]) * DEG      # X_BOUNDED
-    pr = problem.evaluate(x[None], record=True)
-    traj = _designed(problem, x, pr)
+    pr = problem.evaluate(X_CMD[None], record=True)
+    traj = _designed(problem, X_CMD, pr)
     m6, note = fly_design(traj, wind_scale=0.6)
     assert m6 is not None and math.isfinite(m6), note
     assert abs(traj.on_orbit_mass_kg - m6) / m6 < 2e-3
 
 
-def test_law_acceleration_keeps_the_objective_smooth():
-    # the law's acceleration is a difference of the law's rate over the past 1 s that never crosses a located event,
-    # with the wind's and the density's gradients smoothed in that rate (predictive._law_accel): the same third
-    # differences and bound as test_objective_has_no_step_quantisation (measured 0.0187 / 0.0186 kg along theta_f /
-    # alpha_1 at X_OPT; 0.51 kg when its +-1 s window crossed the Q-alpha clip's end, 2.5 kg with a 0.05 s difference
-    # reading the tables' slope jumps)
-    from runs.commands.design import build_model
-    p = DesignProblem(build_model(wind_scale=0.6, phase3_accel=True), "bucket", 2750 * PSF_DEG, t_kick_s=8.0)
+def test_command_objective_is_smooth_at_its_design():
+    # the objective `flightsim design --wind-scale 0.6 --qalpha-limit 2750` minimises (the Q_end bound on the thrust
+    # -2 % model included), 201 points at 2e-4 deg along theta_f and alpha_1 about session 11's --law-accel stop point
+    # (89.3987 / 6.3678 / 4.0680 deg): third differences measured (session 12) 0.009 / 0.017 kg. Before session 12
+    # (the law's acceleration on, nothing else changed): 0.44 / 2.9 kg, the kinks that stopped that design on 'no
+    # decrease' after 62 iterations: the atmosphere's top crossed by an RK stage (a jump of 4e-3 kg for 1e-13 deg), the
+    # alpha command's rate differenced 1e-3 s ahead across the located start of the Q-alpha clip (a kink of 7e3
+    # kg/deg in alpha_1), and the RK stages of the step before that start switching the law's branch on their own
+    # predicted Q (the located start jumped 8e-5 s, the objective 3.2 kg, between theta_f 1e-5 deg apart). Bound 0.03
+    # kg: the linear table nodes' O(dt^2) noise (test_objective_has_no_step_quantisation)
+    from runs.commands.design import build_model, design_problem
+    from vehicles.loader import load_mission
+    mis = load_mission("als")
+    p = design_problem(build_model("als", mis, 0.6, like_for_like=True), mis, "bucket", 2750 * PSF_DEG,
+                       mis.design_q_end_max_Pa, mis.design_q_end_thrust_scale)
+    x0 = np.array([89.3987, 6.3678, 4.0680]) * DEG
+    n = 201
     for j in (0, 1):
-        assert np.max(np.abs(_third_differences(p, j))) < 0.02
+        X = np.tile(x0, (n, 1))
+        X[:, j] += (np.arange(n) - n // 2) * 2e-4 * DEG
+        assert np.max(np.abs(np.diff(p.objective(X), 3))) < 0.03
+
+
+def test_atmosphere_top_is_a_located_event(lfl_problem):
+    # pressure and density step to zero at the atmosphere table's top (85.95 km, the 1962 option's 282,000 ft): phase
+    # 4 ends a step where the trajectory crosses it (the quadratic crossing time; measured 0.6 mm below the top) and
+    # the next step ends on the uncut 1-s grid from PEG engagement, so PEG's update times do not move
+    m = lfl_problem.model
+    atm_s = m._atm[0]
+    h_top = atm_s[2] / (1.0 - atm_s[2] * atm_s[4])
+    assert h_top == pytest.approx(282000 * 0.3048, abs=1.0)
+    tr = lfl_problem.evaluate(X_OPT[None], record=True).trajectory(0)
+    h, t, ph = tr["alt_m"], tr["t_s"], tr["phase"]
+    k = int(np.argmin(np.abs(h - h_top)))
+    assert ph[k] == 4 and abs(h[k] - h_top) < 0.01
+    grid = lambda tt: abs((tt - m.t_peg_s) - round(tt - m.t_peg_s))      # noqa: E731
+    assert grid(t[k]) > 1e-3                              # the crossing: off the grid
+    assert grid(t[k - 1]) < 1e-9 and grid(t[k + 1]) < 1e-9

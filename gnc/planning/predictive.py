@@ -79,7 +79,11 @@ SHAPE_NEW_ALPHA = 1
 # configuration vector
 (C_MU, C_R, C_OMN, C_FLAT, C_HTOWER, C_TPEG, C_DT, C_DTL, C_RT, C_VT, C_GT, C_TMAX, C_PEGDT, C_THRREF,
  C_UPERP, C_EXOPT, C_P4PLANE, C_VFULL, C_LAT, C_AZ, C_INCL, C_J2, C_AEQ, C_GMAX, C_SEP0, C_SEP1, C_ASEP,
- C_INSEP, C_KBL, C_SBL, C_P3RATE, C_GCX, C_GCZ, C_P3ACC) = range(34)
+ C_INSEP, C_KBL, C_SBL, C_P3RATE, C_GCX, C_GCZ, C_P3ACC, C_ATMOFF, C_ARH, C_QBR) = range(37)
+# C_ARH: the signed time step [s] of the phase-3 alpha command's rate (a one-sided difference, set by the driver
+# per RK stage so that it stays inside the step: events, where the command's branch changes, are step boundaries)
+# C_ATMOFF: phase 4's latch "above the atmosphere table's top" (set by the driver, ``simulate_batch``: the top's
+# crossing is a located event, see there); phases 1-3 read the table's top directly
 # diagnostics slots of _rhs beyond the recorded ones: the rate of the phase-3 law's attitude [rad/s] (output) and
 # its acceleration [rad/s^2] (input, set by the driver before a stage's final evaluation; NaN: none)
 D_LAWD, D_LAWDD, N_DIAG = 19, 20, 21
@@ -192,6 +196,8 @@ def _balance(Tg, on, eg_f, cx, cz, D):
 WIND_SLOPE_DH_M = 500.0
 LAW_ACCEL_DT_S = 1.0
 ATM_SLOPE_DH_M = 250.0
+# forward-difference step [s] of the phase-3 alpha command's rate along the rate of Q (round-off ~1e-10 rad/s)
+ALPHA_RATE_DT_S = 1e-6
 
 
 @njit(**JIT)
@@ -252,11 +258,31 @@ def _alpha_cmd(t, qbar, pr, cfg, lim_started):
     yet, 1 limited, 2 limited and past maximum Q (the events are located inside the step by the driver); then
     the cap around booster separation, blended in before the window (steer_with_load_relief:
     separation_weight_s, separation_cap_s; the flag C_INSEP is set by the driver at step starts: the blend's
-    start, the window's start and end are step boundaries, the weight is a smooth function of the time inside)."""
+    start, the window's start and end are step boundaries, the weight is a smooth function of the time inside).
+
+    cfg[C_QBR] (set by the driver at every phase-3 step start): the side of the step's Q-alpha threshold
+    (``_kink_q``: the clip's start or end, the new-alpha law's alpha_max cap) the step flies, 1 above (the limit
+    QA_lim / Q binds), 0 below; -1: none, the law as the flight software evaluates it. The threshold's crossings
+    are located (step boundaries), so the law inside a step is one branch; its RK stages (predicted states) are
+    flown on that branch, continued past the threshold: a stage whose predicted Q lands across it (within the
+    predictor's error of the threshold, when the crossing is 1e-4 s after the step's end) does not switch the
+    law (it did: the located crossing jumped 8e-5 s and the objective 3.2 kg between theta_f 1e-5 deg apart).
+    The command is the flight software's wherever the stage's own Q lies on the step's side (checked by
+    tests/test_design_smooth.py)."""
     alim = _ga.alpha_limit_s(pr[P_QALIM], qbar, pr[P_AMAX])
     ac = _ga.alpha_primary_s(1 if pr[P_SHAPE] == SHAPE_BUCKET else 2, pr[P_ALPHA1], pr[P_ALPHA2], alim,
                              lim_started >= 1, lim_started >= 2)
-    ac = ac + _ga.load_relief_s(ac, 0.0, alim)[0]
+    if cfg[C_QBR] < -0.5:
+        ac = ac + _ga.load_relief_s(ac, 0.0, alim)[0]
+    else:
+        # the commanded magnitude is min(a, QA_lim / Q) with a = min(|alpha_1 or alpha_2|, alpha_max) (bucket) or
+        # alpha_max (new alpha), its sign the primary's: the branch of the step
+        sg = 1.0 if (ac >= 0.0 if pr[P_SHAPE] == SHAPE_BUCKET else pr[P_ALPHA1] >= 0.0) else -1.0
+        if cfg[C_QBR] > 0.5:
+            ac = sg * pr[P_QALIM] / max(qbar, 1e-9)
+        else:
+            a = abs(ac) if pr[P_SHAPE] == SHAPE_BUCKET else pr[P_AMAX]
+            ac = sg * min(a, pr[P_AMAX])
     if cfg[C_INSEP] > 0.5:
         ws = 1.0 if cfg[C_SBL] <= 0.0 else _ga.separation_weight_s(t, cfg[C_SEP0], cfg[C_SEP1], cfg[C_SBL])[0]
         if ws >= 1.0:               # the cap itself (without a blend: the whole window, as the flag says)
@@ -307,7 +333,11 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
     xg = h / (1.0 + h * atm_s[4])
     na = int(atm_s[3])
     dlr = 0.0               # d ln(rho) / dh [1/m] (the phase-3 rate of Q)
-    if xg > atm_s[2]:
+    # above the table's top pressure and density are zero (the thesis' convention, as the 6DOF's atmosphere): a
+    # step in the right-hand side. Phase 4 crosses it: there the driver locates the crossing (a step boundary) and
+    # latches C_ATMOFF, and below the latch the table's last row holds (continuous) for a stage that the located
+    # crossing's round-off puts a millimetre above the top
+    if cfg[C_ATMOFF] > 0.5 or (phase < 4 and xg > atm_s[2]):
         p_a = 0.0
         rho = 0.0
         a_s = atm_tab[3, na - 1]
@@ -486,7 +516,12 @@ def _rhs(t, X, Z, VX, VZ, prop, att, phase, flat, pr, cfg, t_kick0, lim_started,
             if Va > 1e-6:
                 gd += (va_e * (vdX * ux + vdZ * uz) - va_u * (vdX * ex + vdZ * ez)) / (Va * Va)
             qd = qbar * dlr * hd + rho * (vaX * vdX + vaZ * vdZ)
-            hh = 1e-3
+            # (a one-sided difference over cfg[C_ARH], forward at an RK step's first three stages, backward at its
+            # last, never longer than a quarter of the step: it stays inside the step, so on the command's branch
+            # of the step's events. A forward 1e-3 s difference read the Q-alpha clip's rate within 1e-3 s before
+            # the clip's start, at the last stage of the step located there: the objective kinked where that step
+            # was 1e-3 s long and jumped (3.2 kg) where the located start crossed a step boundary)
+            hh = cfg[C_ARH]
             acp, _al = _alpha_cmd(t + hh, qbar + qd * hh, pr, cfg, lim_started)
             law_d = gd + (acp - ac) / hh
             diag[D_LAWD] = law_d
@@ -597,6 +632,9 @@ def _law_accel(t, X, Z, VX, VZ, prop, p2, mdot_e, eb, att, phase, flat, pr, cfg,
         return 0.0
     l0 = diag[D_LAWD]
     h = -eb
+    # the law's rate at the window's start differenced forward (into the window: the start may be a located event)
+    arh = cfg[C_ARH]
+    cfg[C_ARH] = min(abs(arh), 0.25 * eb)
     for k in range(prop.shape[0]):
         p2[k] = prop[k] - mdot_e[k] * h
         if mdot_e[k] > 0.0 and p2[k] < 1e-12 * mdot_e[k]:
@@ -604,7 +642,41 @@ def _law_accel(t, X, Z, VX, VZ, prop, p2, mdot_e, eb, att, phase, flat, pr, cfg,
     _rhs(t + h, X + h * VX + 0.5 * h * h * aX, Z + h * VZ + 0.5 * h * h * aZ, VX + h * aX, VZ + h * aZ, p2, att,
          phase, flat, pr, cfg, t_kick0, limc, cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha,
          ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
+    cfg[C_ARH] = arh
     return (l0 - diag[D_LAWD]) / eb
+
+
+@njit(**JIT)
+def _top_crossing(d, v, a, dt, above):
+    """Time [s] in (0, dt) at which the altitude d + v tau + a tau^2 / 2 above the atmosphere's top [m] (d < 0:
+    below it) changes sign in the direction that leaves the side the latch says (above False: upwards), the first
+    such root; -1 if none inside the step."""
+    if (d >= 0.0) != above:
+        return -1.0                # on the other side already (within the driver's 1 m: no crossing to locate)
+    fe = d + v * dt + 0.5 * a * dt * dt
+    if (fe >= 0.0) == (d >= 0.0):
+        return -1.0
+    # one sign change on [0, dt]: the root by the stable quadratic formula (linear when a vanishes), then a few
+    # safeguarded Newton steps to round-off
+    lo, hi = 0.0, dt
+    tau = -d / v if v != 0.0 else 0.5 * dt
+    if not (lo < tau < hi):
+        tau = 0.5 * dt
+    for _ in range(30):
+        f = d + v * tau + 0.5 * a * tau * tau
+        if (f >= 0.0) == (d >= 0.0):
+            lo = tau
+        else:
+            hi = tau
+        fp = v + a * tau
+        tn = tau - f / fp if fp != 0.0 else 0.5 * (lo + hi)
+        if not (lo < tn < hi):
+            tn = 0.5 * (lo + hi)
+        if abs(tn - tau) <= 1e-15 * dt:
+            tau = tn
+            break
+        tau = tn
+    return tau if 0.0 < tau < dt else -1.0
 
 
 # ----------------------------------------------------------------------------- PEG (planar, point mass)
@@ -761,6 +833,7 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
     R = cfg[C_R]
     omn = cfg[C_OMN]
     tmax = cfg[C_TMAX]
+    h_top = atm_s[2] / (1.0 - atm_s[2] * atm_s[4])     # the atmosphere table's top, geometric [m]
     cf = cfg.copy()
     for i in range(N):
         # local copy of the row: a solved kick duration is written into it (and returned in out[i, 4])
@@ -784,6 +857,8 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
         ks_cfgi = 0
         for cc in range(cfg.shape[0]):
             cf[cc] = cfg[cc]
+        top_rest = 0.0             # the rest of a nominal phase-4 step cut at the atmosphere's top (below)
+        top_cut = False
         t = init[i, 0]
         X = init[i, 1]
         Z = init[i, 2]
@@ -1007,6 +1082,13 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                     if pr[P_SHAPE] == SHAPE_BUCKET and limc == 1 and ev_qd0 < 0.0:
                         limc = 2                    # limited with Q already past its maximum
                         ev_qk = _kink_q(pr, limc)
+                    # the branch of the alpha law this step flies (C_QBR, _alpha_cmd): the side of the threshold at
+                    # its start, at the threshold (a located crossing) the side Q moves to
+                    fq0 = ev_q0 - ev_qk
+                    if abs(fq0) > 1e-9 * ev_qk:
+                        cf[C_QBR] = 1.0 if fq0 > 0.0 else 0.0
+                    else:
+                        cf[C_QBR] = 1.0 if ev_qd0 > 0.0 else 0.0
                     sv[0] = t
                     sv[1] = X
                     sv[2] = Z
@@ -1111,6 +1193,34 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                 if tgo <= dt:
                     dt = tgo
                     final = True
+                # the top of the atmosphere table (pressure and density step to zero there) is a located event:
+                # the step that crosses it ends at the crossing (the altitude's quadratic along the step, with the
+                # last stage-0 acceleration: the crossing time a smooth function of the state), the latch
+                # C_ATMOFF toggles there, and the next step ends where the uncut one would have (the grid, and PEG's
+                # update times with it, unchanged). Without it the objective jumped wherever an RK stage crossed
+                # the top (measured: 4e-3 kg for 1e-13 deg of theta_f, 176 s, the 15 Pa drag step)
+                if top_rest > 0.0:
+                    if top_rest < dt:
+                        dt = top_rest
+                        final = False
+                    top_rest = 0.0
+                rr0 = math.sqrt(X * X + Z * Z)
+                dtop = rr0 - R - h_top
+                above = cf[C_ATMOFF] > 0.5
+                if above and dtop < -1.0:
+                    cf[C_ATMOFF] = 0.0             # back below the top without a located crossing (falling)
+                    above = False
+                elif not above and dtop > 1.0:
+                    cf[C_ATMOFF] = 1.0             # above it without one (a start or a phase-3 end above it)
+                    above = True
+                hd0 = (X * VX + Z * VZ) / rr0
+                hdd0 = (VX * VX + VZ * VZ - hd0 * hd0) / rr0 + (X * kVX[0] + Z * kVZ[0]) / rr0
+                tau = _top_crossing(dtop, hd0, hdd0, dt, above)
+                if tau > 0.0:
+                    top_rest = dt - tau if not final else 0.0
+                    dt = tau
+                    final = False
+                    top_cut = True
             if dt <= 1e-9:
                 dt = 1e-9
             # --- RK4
@@ -1147,6 +1257,11 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                     nn = math.sqrt(p_u[0, 0] * p_u[0, 0] + p_u[0, 2] * p_u[0, 2])
                     steer[0] = p_u[0, 0] / nn
                     steer[1] = p_u[0, 2] / nn
+                if phase == 3:
+                    # the alpha command's rate differenced inside this step (C_ARH): forward from the first three
+                    # stages, backward from the last (at the step's end, possibly a located event)
+                    hs = min(ALPHA_RATE_DT_S, 0.25 * dt)
+                    cf[C_ARH] = -hs if s == 3 else hs
                 if phase == 3 and cf[C_P3ACC] > 0.5 and cf[C_P3RATE] > 0.5:
                     # the attitude law's acceleration at this stage (_law_accel): over the past LAW_ACCEL_DT_S,
                     # not before the last located event (the next one is not known yet)
@@ -1159,6 +1274,7 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                               cfgi, steer, mp_bp, mp_rows, mp_n, eg_el, eg_f, ae_mach, ae_alpha, ae_tab,
                               ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_tail, mp, Tg, on, col, diag)
                 diag[D_LAWDD] = np.nan
+                cf[C_ARH] = ALPHA_RATE_DT_S
                 if s == 0 and phase == 3:
                     # maximum dynamic pressure passed (checked at step starts)
                     pass
@@ -1307,6 +1423,9 @@ def simulate_batch(params, init, init_prop, init_att, cfg,
                     continue
             if cut_end:
                 t_ev = t                   # the step accepted ended at an event
+            if top_cut:
+                top_cut = False
+                cf[C_ATMOFF] = 0.0 if cf[C_ATMOFF] > 0.5 else 1.0     # the located crossing of the top
             if not (math.isfinite(X) and math.isfinite(Z) and math.isfinite(VX) and math.isfinite(VZ)):
                 status = 4
                 break
@@ -1625,16 +1744,20 @@ class PredictiveModel:
                  the 6DOF flies them: the pitch damping (Cmq) of the body rate d(gamma_air + alpha_cmd)/dt (blended
                  at the kick end) and J_yy theta'' of the kick-end blend (w'' (law - hold) + 2 w' d(law)/dt, the
                  flight software's cmd.a_ff); False: the former balance (no rate, no acceleration in phase 3)
-    phase3_accel: False (default): outside the kick-end blend the balance has no J_yy theta''. True (session 11,
-                 measured, not yet the default; ``flightsim design --law-accel``): also the law's own acceleration
-                 d^2(gamma_air + alpha_cmd)/dt^2 (``_law_accel``: a backward difference of the law's rate over the
-                 past 1 s, never across a located event; the gravity turn's -0.014 to -0.018 deg/s^2 at 20-25 s,
-                 the Q-alpha limit's transients), with the wind's and the density's altitude gradients smoothed in
-                 the law's rate (no jumps at the tables' nodes). At the command's session-10 design (89.3985 /
-                 6.4055 / 4.0694 deg) the prediction falls from 157,204 to 156,858 kg (6DOF 156,757 kg: -0.285 ->
-                 -0.064 %); third differences of the thesis set-up's objective <= 0.019 kg; 0.1-1.0 s steps within
-                 6 kg. Not the default because the like-for-like objective's second differences where the cut-off
-                 crosses a PEG update are 0.16 kg with it (0.045 kg without; README trajectory design).
+    phase3_accel: False (this class's default; ``runs.wiring.design.build_model``, the model of ``flightsim design``
+                 and of the re-planner, defaults to True since session 12): outside the kick-end blend the balance
+                 has no J_yy theta''. True: also the law's own acceleration d^2(gamma_air + alpha_cmd)/dt^2
+                 (``_law_accel``: a backward difference of the law's rate over the past 1 s, never across a located
+                 event; the gravity turn's -0.014 to -0.018 deg/s^2 at 20-25 s, the Q-alpha limit's transients),
+                 with the wind's and the density's altitude gradients smoothed in the law's rate (no jumps at the
+                 tables' nodes), the law's rate differenced inside the RK step and the law flown on the step's
+                 branch (``_alpha_cmd``, C_QBR). At the command's session-10 design (89.3985 / 6.4055 / 4.0694 deg)
+                 the prediction falls from 157,204 to 156,891 kg (6DOF 156,760 kg: -0.28 -> +0.08 %); the
+                 command's session-12 design 89.3935 / 6.3711 / 4.0978 deg: 157,291 kg, 6DOF 157,175 kg (+0.07 %),
+                 converged (tests/test_design_smooth.py). Session 11 had it off by default: its objective kinked
+                 (0.4-2.9 kg third differences at 2e-4 deg) where the law's acceleration, read over the second after
+                 the Q-alpha clip's located start, took its Taylor-extrapolated back point onto the other branch,
+                 and where the RK stages switched that branch on their own predicted Q.
     """
 
     def __init__(self, vehicle, *, earth, atmosphere, wind=None, site: LaunchSite, target: InsertionTarget,
@@ -1732,7 +1855,7 @@ class PredictiveModel:
                               self.sep_window_s[1] if self.sep_window_s else -math.inf, self.alpha_sep_rad,
                               0.0, self.kick_blend_s, self.sep_blend_s, 1.0 if phase3_rate else 0.0,
                               R * math.sin(dev) * math.cos(site.azimuth_rad), R * (1.0 - math.cos(dev)),
-                              1.0 if self.phase3_accel else 0.0])
+                              1.0 if self.phase3_accel else 0.0, 0.0, ALPHA_RATE_DT_S, -1.0])
         from gnc.guidance.peg import PegSettings
         # a fixed number of predictor-corrector passes per update (tolerances 0): a tolerance-based stop would
         # make the steering, hence the on-orbit mass, jump between parameter sets that differ by a difference step

@@ -44,8 +44,12 @@ def add_arguments(p):
     p.add_argument("--earth-model", choices=("round", "flat"), default="round")
     p.add_argument("--no-sixdof", action="store_true", help="do not fly the design in the 6DOF")
     p.add_argument("--law-accel", action="store_true",
-                   help="the predictive model's phase-3 balance also carries the attitude law's own acceleration "
-                        "J theta'' (PredictiveModel(phase3_accel=True); session 11, measured, not yet the default)")
+                   help="the predictive model's phase-3 balance carries the attitude law's own acceleration J theta'' "
+                        "(PredictiveModel(phase3_accel=True)): the default since session 12, the option kept for "
+                        "scripts that pass it")
+    p.add_argument("--no-law-accel", action="store_true",
+                   help="leave the attitude law's own acceleration out of the predictive model's phase-3 balance "
+                        "(the model before session 12)")
     p.add_argument("--tracking", action="store_true",
                    help="the flight software's tracking set (gnc.guidance.atmospheric.TRACKING: blended kick end and "
                         "separation cap in the model and the 6DOF, feed-forwards in the 6DOF); the default since "
@@ -71,6 +75,9 @@ def check_arguments(args) -> None:
     if getattr(args, "tracking", False) and getattr(args, "step_law", False):
         from flightsim.errors import InputError
         raise InputError("--step-law", True, "not together with --tracking (the tracking set is the default law)")
+    if getattr(args, "law_accel", False) and getattr(args, "no_law_accel", False):
+        from flightsim.errors import InputError
+        raise InputError("--no-law-accel", True, "not together with --law-accel")
 
 
 def design_problem(model, mis, shape="bucket", qalpha_limit_Pa_rad=None, q_end_max_Pa=None, q_end_thrust_scale=None):
@@ -97,7 +104,7 @@ def main(args) -> int:
     ws = mis.design_wind_scale if args.wind_scale is None else args.wind_scale
     tracking = not bool(getattr(args, "step_law", False))
     model = build_model(args.vehicle, mis, ws, args.wind_profile, dt=args.dt, earth_model=args.earth_model,
-                        like_for_like=True, tracking=tracking, phase3_accel=bool(getattr(args, "law_accel", False)))
+                        like_for_like=True, tracking=tracking, phase3_accel=not bool(getattr(args, "no_law_accel", False)))
     kq = mis.design_q_end_thrust_scale if args.q_end_thrust_scale is None else args.q_end_thrust_scale
     q_end_max = mis.design_q_end_max_Pa if args.q_end_max is None else args.q_end_max * PSF
     if args.q_end_thrust_scale is not None and q_end_max is None:

@@ -46,8 +46,10 @@ def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None
     mission's inclination with the plane change and J2 (``phase4_plane='target'``, as ``gnc.fsw.full_ascent.PegPhase4``
     targets), and PEG updated every ``SIXDOF_PEG_UPDATE_S`` (the 6DOF's cycle; the mission's 6 s cycle flies the
     first, cold-start steering for 6 s: -0.65 %). j2 False: the like-for-like phase 4 without the J2 term.
-    model_kw phase3_accel=True: the phase-3 attitude law's own acceleration in the moment balance
-    (``PredictiveModel``; session 11, measured, not the default: ``flightsim design --law-accel``).
+    model_kw phase3_accel (default True here since session 12; ``PredictiveModel``'s own default is False): the
+    phase-3 attitude law's own acceleration J theta'' in the moment balance, which the 6DOF's loop flies (the model
+    of ``flightsim design`` and of the re-planner, ``runs.wiring.replan``; ``flightsim design --no-law-accel``
+    leaves it out).
     tracking (default True): the blends of the flight software's default law (the tracking set,
     ``gnc.guidance.atmospheric.TRACKING``); False: the former step law (``STEP_LAW``), for a flight flown with it.
 
@@ -75,6 +77,7 @@ def build_model(vehicle="als", mission="als", wind_scale=None, wind_profile=None
         alt, n, e = load_wind_profile(prof, scale=scale, from_azimuth_deg=math.degrees(mis.azimuth_rad))
         wind = WindProfile(alt, n, e, name=f"{prof} x {scale:g} (headwind)")
     model_kw.setdefault("attitude_reference", mis.attitude_reference)
+    model_kw.setdefault("phase3_accel", True)
     if t_peg_s is None:
         t_peg_s = mis.peg_start_time(separation_time(veh))
     alt_target = mis.perigee_alt_m
