@@ -43,3 +43,12 @@ def lowpass_rate(x, u, dt, tau_s):
     difference. dt the frame [s] (> 0), tau_s the time constant [s]."""
     a = math.exp(-dt / tau_s) if tau_s > 0 else 0.0
     return (1.0 - a) / dt * (u - x), a * x + (1.0 - a) * u
+
+
+@njit(**JIT)
+def rho_v(rho, q_hat):
+    """``rho V`` [kg/(m^2 s)] with the airspeed ``V = sqrt(2 Q_hat / rho)`` from the onboard density rho [kg/m^3]
+    and the estimated dynamic pressure q_hat [Pa]; 0 where rho is 0. The onboard model's rate damping is ``M_k =
+    k_damp[k] rho V w_k`` (``OnboardModel.damp``): one source for the rate estimator's predicted acceleration
+    (``gnc.navigation.filters.estimate``) and the pitch trim (``gnc.control.attitude.damping_trim_s``)."""
+    return rho * math.sqrt(2.0 * q_hat / rho) if rho > 0.0 else 0.0

@@ -198,6 +198,58 @@ def test_margin_model_feed_forward_is_the_flown_aero_trim():
     assert mf["gm_low_db"] > m0["gm_low_db"] + 0.5 and mf["pm_deg"] < m0["pm_deg"] and mf["stable"]
 
 
+def test_damping_trim_is_the_estimators_damping_moment_and_the_margin_models_path():
+    """damping_trim_s: md_ff times the onboard model's rate damping ``k_damp[1] rho V w_hat_y`` with ``V = sqrt(2
+    Q_hat / rho)`` (the rate estimator's moment, gnc.scalar.rho_v); 0 with md_ff = 0 (control_params' default)
+    or rho = 0. The margins' path (fsw_pitch_controller's ``damping_ff``) is the same command: driven by the same
+    attitude history, the difference of the commands with and without it is ``- k_d M_q w_hat / K_v`` of the
+    controller's own rate estimate (round-off); and balancing the damping brings the phase margin back towards
+    the undamped design's (the damped plant alone has more: M_q adds to K_N), stable."""
+    from gnc.fsw import messages as MSG
+    from gnc.scalar import rho_v
+    p = C.control_params(C.AttitudeGains(), 0.0, damping_ff=0.7).view(np.recarray)[0]
+    onb = MSG.record(MSG.ONBOARD)
+    est = MSG.record(MSG.EST)
+    onb.k_damp[1], onb.rho, est.q_hat, est.w_hat[1] = -1.8e6, 0.3, 3.0e4, 0.01
+    V = math.sqrt(2 * 3.0e4 / 0.3)
+    assert C.damping_trim_s.py_func(p, onb, est) == pytest.approx(0.7 * -1.8e6 * 0.3 * V * 0.01, rel=1e-12)
+    assert rho_v.py_func(0.3, 3.0e4) == pytest.approx(0.3 * V, rel=1e-14) and rho_v.py_func(0.0, 0.0) == 0.0
+    assert C.damping_trim_s.py_func(C.control_params(C.AttitudeGains(), 0.0).view(np.recarray)[0], onb, est) == 0.0
+    with pytest.raises(InputError):
+        C.control_params(C.AttitudeGains(), 0.0, damping_ff=1.5)
+    # the margin model's path
+    from gnc.control.margins import fsw_pitch_controller
+    rc = design_rate_filter()
+    g = C.AttitudeGains()
+    c = PitchCondition("max Q", 66, 450, 3.2e4, 1.4, 1.3e6, 6.0e8, 2.5e7, 31.5, 131.3, 2.5, 64.2, 31.5, 0.05,
+                       -1.8e6)
+    assert c.M_q == pytest.approx(2 * -1.8e6 * 3.2e4 / (450 * 6.0e8), rel=1e-12) and c.M_q < -0.3
+    dt, k_d = 0.1, 0.8
+    Kd = fsw_pitch_controller(c, g, rc, dt, damping_ff=k_d)
+    K0 = fsw_pitch_controller(c, g, rc, dt)
+    n = 60
+    theta = 0.01 * np.sin(0.3 * np.arange(n))
+    u = np.zeros((3, n))
+    u[0] = theta
+    yd = np.asarray(control.forced_response(Kd, U=u).outputs).ravel()
+    y0 = np.asarray(control.forced_response(K0, U=u).outputs).ravel()
+    # the controller's rate estimate, flown as the estimator does (damping at the previous estimate)
+    w, th_prev, w_hat = 0.0, 0.0, []
+    for k in range(n):
+        w = rc.a * w + rc.b1 * (theta[k] - th_prev) / dt + rc.b2 * c.M_q * w
+        th_prev = theta[k]
+        w_hat.append(w)
+    flown = -k_d * c.M_q * np.array(w_hat) / c.K_v
+    assert np.max(np.abs(flown)) > 1e-5
+    np.testing.assert_allclose(yd - y0, flown, rtol=1e-9, atol=1e-10 * np.max(np.abs(flown)))
+    import dataclasses
+    m_design = margins(loop_transfer(dataclasses.replace(c, k_damp=0.0), g, rc, dt, 1.0, 0.5))
+    m_damped = margins(loop_transfer(c, g, rc, dt, 1.0, 0.5))
+    m_bal = margins(loop_transfer(c, g, rc, dt, 1.0, 0.5, 1.0))
+    assert m_damped["pm_deg"] > m_design["pm_deg"] + 5 and m_bal["stable"]
+    assert abs(m_bal["pm_deg"] - m_design["pm_deg"]) < 0.5 * (m_damped["pm_deg"] - m_design["pm_deg"])
+
+
 def test_bad_gains_refused():
     with pytest.raises(InputError):
         C.AttitudeGains(K_N=(1.0, 2.0))

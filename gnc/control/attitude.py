@@ -20,8 +20,10 @@ geometry (``allocate_s``: roll from differential yaw of lines at different z -- 
 core's own engines on their ring -- and differential pitch of lines at different y). With a single lumped line on
 the axis roll has no authority and is dropped, yaw is still exact. At a gimbal limit the roll part is given up first
 (``roll_scale_s``).
-Trim: ``delta_trim`` nulls the thrust moment about the scheduled centre of mass in closed form (below);
-aerodynamic moments are left to the feedback and its integrator.
+Trim: ``delta_trim`` nulls the thrust moment about the scheduled centre of mass in closed form (below); the common
+deflection also balances the fed-forward pitch moment ``M_ff`` (``(J_yy wdot_y - M_ff) / b_y``): the estimated
+aerodynamic force's moment (``aero_trim_s``, phases 1-3) and the onboard model's aerodynamic rate damping at the
+estimated rate (``damping_trim_s``); the rest is left to the feedback and its integrator.
 Anti-windup: on an axis whose command is clipped at a gimbal limit, the integrator does not integrate errors of
 the sign that pushes further into the limit (conditional integration).
 """
@@ -36,7 +38,7 @@ from numba import njit
 
 from flightsim.errors import check_range
 from gnc.fsw.messages import G_MAX
-from gnc.scalar import ALLOC_JIT, BLOCK_JIT, clip as _clip, lowpass_rate as _lowpass_rate, sign as _sign
+from gnc.scalar import ALLOC_JIT, BLOCK_JIT, clip as _clip, lowpass_rate as _lowpass_rate, rho_v as _rho_v, sign as _sign
 
 JIT = dict(BLOCK_JIT)   # no reference counting, no division checks: gnc.scalar.BLOCK_JIT
 
@@ -69,7 +71,8 @@ class AttitudeGains:
 CTRL_PARAMS = np.dtype([("K_N", "f8", (3,)), ("K_P", "f8", (3,)), ("K_I", "f8", (3,)), ("w_max", "f8", (3,)),
                         ("pt_t0", "f8"), ("pt_ramp", "f8"), ("pt_g", "i8"), ("pt_dpost", "f8"),
                         ("p4_thrust", "b1"), ("az", "f8"), ("u_rate", "f8"), ("u_acc", "f8"), ("ma_ff", "f8"),
-                        ("ma_tau", "f8"), ("caz", "f8"), ("saz", "f8"), ("b4", "f8"), ("q4", "f8")], align=True)
+                        ("ma_tau", "f8"), ("caz", "f8"), ("saz", "f8"), ("b4", "f8"), ("q4", "f8"), ("md_ff", "f8")],
+                       align=True)
 """Control parameters: gains per axis (roll, pitch, yaw), separation pre-trim (start [s], ramp [s], fixed group,
 post-separation deflection [rad]; start +inf: none), phase-4 pointing of the trimmed thrust axis (else body x),
 launch azimuth [rad] (the heading the attitude loop holds in phases 1-3); phase-4 engagement
@@ -78,7 +81,8 @@ acceleration [rad/s^2] (inf: none); the aerodynamic-moment feed-forward of the p
 fraction (0: none) and the time constant of its low-pass [s]; the cosine and sine of the azimuth (``cos_sin_s``,
 the compiled functions of the frame: the same values it would compute every frame); the phase-4 sideslip bound
 of the guidance direction, b4 [rad] (0: none) and the dynamic pressure q4 [Pa] below which it opens
-(``peg_sideslip_limit_s``)."""
+(``peg_sideslip_limit_s``); the fraction of the onboard model's aerodynamic pitch rate damping the trim balances
+(``damping_trim_s``; 0: none)."""
 
 
 @njit(**JIT)
@@ -105,7 +109,7 @@ in the record so that the compiled block allocates nothing per frame."""
 def control_params(gains: "AttitudeGains", azimuth_rad: float, pretrim: tuple = (), p4_thrust: bool = True,
                    u_rate_rad_s: float = 3.0 * math.pi / 180, u_acc_rad_s2: float = 2.0 * math.pi / 180,
                    aero_ff: float = 0.0, aero_ff_tau_s: float = 0.1, peg_beta_max: float = 0.0,
-                   peg_beta_q_floor: float = 10.0) -> np.ndarray:
+                   peg_beta_q_floor: float = 10.0, damping_ff: float = 0.0) -> np.ndarray:
     """(1,) CTRL_PARAMS record. Arguments: gains the AttitudeGains; azimuth_rad the launch azimuth [rad]; pretrim
     () or the separation pre-trim (t_start_s, ramp_s, g_fix, delta_post_rad) of
     gnc.fsw.atmospheric_phases.separation_pretrim; p4_thrust: in phase 4 the trimmed thrust axis (True) or the body x axis
@@ -114,13 +118,17 @@ def control_params(gains: "AttitudeGains", azimuth_rad: float, pretrim: tuple = 
     aero_ff the fraction of the estimated aerodynamic pitch moment fed forward into the pitch trim in phases 1-3
     (``aero_trim_s``; 0: the trim nulls the thrust moment only), aero_ff_tau_s its low-pass time constant [s];
     peg_beta_max [rad] the phase-4 sideslip bound of the guidance direction (``peg_sideslip_limit_s``; 0: none) and
-    peg_beta_q_floor [Pa] the dynamic pressure below which it opens as peg_beta_max q_floor / Q."""
+    peg_beta_q_floor [Pa] the dynamic pressure below which it opens as peg_beta_max q_floor / Q; damping_ff the
+    fraction of the onboard model's aerodynamic pitch rate damping at the estimated rate the pitch trim balances
+    (``damping_trim_s``; 0: none)."""
     check_range("aero_ff", aero_ff, 0.0, 1.0)
+    check_range("damping_ff", damping_ff, 0.0, 1.0)
     check_range("peg_beta_max", peg_beta_max, 0.0, math.pi / 2)
     check_range("peg_beta_q_floor", peg_beta_q_floor, 0.0, 1e5)
     check_range("aero_ff_tau_s", aero_ff_tau_s, 0.0, 10.0)
     p = np.zeros(1, CTRL_PARAMS)
     p["ma_ff"], p["ma_tau"] = aero_ff, aero_ff_tau_s
+    p["md_ff"] = damping_ff
     p["b4"], p["q4"] = peg_beta_max, peg_beta_q_floor
     p["u_rate"], p["u_acc"] = u_rate_rad_s, u_acc_rad_s2
     p["az"] = azimuth_rad
@@ -693,6 +701,25 @@ def aero_trim_s(p, s, dt, phase, M_aero_y):
 
 
 @njit(**JIT)
+def damping_trim_s(p, onb, est):
+    """The aerodynamic pitch rate-damping moment [N m] the pitch trim balances (feed-forward, every phase):
+    ``p.md_ff`` times the onboard model's damping at the estimated pitch rate, ``k_damp[1] rho V w_hat_y``
+    (``gnc.scalar.rho_v``), the moment the rate estimator already predicts with.
+
+    Why: the trim balances the thrust moment and the estimated aerodynamic force's moment (``aero_trim_s``) but
+    not the damping, a pure moment the sensed force does not show (0.6-2.5e6 N m on the A.L.S. pitch axis at
+    20-60 s along the gravity turn's pitch rate); the PI integrator carried it with a lag, the kick-end blend's
+    pitch error. Balanced, the rate loop's closed-loop damping is K_N itself (the design's) instead of K_N + |M_q|:
+    the margins study judges it with the damping in the plant (``gnc.control.margins``).
+
+    Arguments: p the CTRL_PARAMS record (md_ff); onb, est the onboard and estimator messages (k_damp, rho; q_hat,
+    w_hat)."""
+    if p.md_ff <= 0.0:
+        return 0.0
+    return p.md_ff * (onb.k_damp[1] * _rho_v(onb.rho, est.q_hat) * est.w_hat[1])
+
+
+@njit(**JIT)
 def blend_direction_s(p, s, dt, nav, onb, u_tgt, u_out):
     """Smooth phase-4 engagement: the thrust direction flown, u_out (3,) (ECI unit vector), turned from the one
     of the previous frame towards the guidance's u_tgt along the great circle with the turn rate w limited to
@@ -819,6 +846,9 @@ def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
     # the aerodynamic pitch moment fed forward into the trim, before the separation pre-trim (its own pair of
     # deflections takes over there)
     M_ff = aero_trim_s(p, s, dt, cmd.phase if ts < p.pt_t0 else 4.0, est.M_aero[1])
+    # and the onboard model's aerodynamic rate damping at the estimated pitch rate (every phase; 0 when md_ff = 0)
+    if p.md_ff > 0.0:
+        M_ff += damping_trim_s(p, onb, est)
     d_trim, _b, _w, sat_p = control_law_w(p, s, tab.acts[:, 5], ts, dt, e0, e1, e2_, cmd.w_ff, onb.thrust, onb.dx,
                                           onb.dz, onb.cant, onb.n_act, onb.J[0], onb.J[1], onb.J[2], est.w_hat,
                                           delta_out, onb.dy, onb.act_g, w, g2, w_ff_yaw, onb.Jxz, M_ff,

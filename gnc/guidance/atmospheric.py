@@ -710,7 +710,10 @@ class AtmosphericGuidanceConfig:
     lag's constant residual tau dM/dt on a moment ramp). rate_damping_model: the body-rate estimator's predicted
     angular acceleration includes the onboard model's aerodynamic rate damping (``gnc.navigation.filters.estimate``,
     ``OnboardModel.damp``; default True since session 9; without it the estimate ran 0.025-0.05 deg/s below the
-    true pitch rate at 20-60 s on the A.L.S.). peg_sideslip_max_rad [rad], peg_sideslip_q_floor_pa [Pa]: phase
+    true pitch rate at 20-60 s on the A.L.S.). rate_damping_ff: fraction of that damping moment at the estimated
+    pitch rate the pitch trim balances, in every phase (``gnc.control.attitude.damping_trim_s``; default 1; 0: the
+    integrator carries it, the flight before session 12; no effect without rate_damping_model, whose damping table
+    is then zero). peg_sideslip_max_rad [rad], peg_sideslip_q_floor_pa [Pa]: phase
     4's yaw out of the relative wind is bounded while the air loads the vehicle and phased in as Q falls: PEG's
     direction is turned about the local vertical so that the sideslip of the attitude flown along it stays within
     ``peg_sideslip_max_rad max(1, q_floor / Q_hat)`` (``gnc.control.attitude.peg_sideslip_limit_s``; default 2 deg
@@ -768,6 +771,7 @@ class AtmosphericGuidanceConfig:
     aero_moment_ff: float = 1.0
     aero_moment_ff_tau_s: float = 0.5
     rate_damping_model: bool = True
+    rate_damping_ff: float = 1.0
     peg_sideslip_max_rad: float = 2.0 * K.DEG
     peg_sideslip_q_floor_pa: float = 10.0
     yaw_follow: bool = True
@@ -804,6 +808,7 @@ class AtmosphericGuidanceConfig:
         check_range("guidance.sep_blend_s", self.sep_blend_s, 0.0, 60.0)
         check_range("guidance.aero_moment_ff", self.aero_moment_ff, 0.0, 1.0)
         check_range("guidance.aero_moment_ff_tau_s", self.aero_moment_ff_tau_s, 0.0, 10.0)
+        check_range("guidance.rate_damping_ff", self.rate_damping_ff, 0.0, 1.0)
         check_range("guidance.peg_sideslip_max_rad", self.peg_sideslip_max_rad, 0.0, math.pi / 2)
         check_range("guidance.peg_sideslip_q_floor_pa", self.peg_sideslip_q_floor_pa, 0.0, 1e5)
         check_range("guidance.yaw_follow_q_min_pa", self.yaw_follow_q_min_pa, 0.0, 1e5)
@@ -819,7 +824,7 @@ class AtmosphericGuidanceConfig:
 
 
 TRACKING = dict(kick_blend_s=4.0, sep_blend_s=10.0, tracking_ff=True, aero_moment_ff=1.0, aero_moment_ff_tau_s=0.5,
-                rate_damping_model=True, peg_sideslip_max_rad=2.0 * K.DEG, yaw_follow=True)
+                rate_damping_model=True, rate_damping_ff=1.0, peg_sideslip_max_rad=2.0 * K.DEG, yaw_follow=True)
 """The tracking set of the flight software (issue 20), the DEFAULT of ``AtmosphericGuidanceConfig`` since session 8:
 the blended kick end (4 s) and separation-cap entry (10 s), shared with the predictive model (which reads them from
 ``AtmosphericGuidanceConfig``'s defaults, one source), the acceleration, wind-angle and alpha-lag feed-forwards and
@@ -828,7 +833,7 @@ trajectory design): the 6DOF flying the design within 0.55 % of the prediction, 
 The mission's default shape is designed with it (vehicles/als/mission.toml [guidance])."""
 
 STEP_LAW = dict(kick_blend_s=0.0, sep_blend_s=0.0, tracking_ff=False, aero_moment_ff=0.0, rate_damping_model=False,
-                peg_sideslip_max_rad=0.0, yaw_follow=False)
+                rate_damping_ff=0.0, peg_sideslip_max_rad=0.0, yaw_follow=False)
 """The former law (the default before session 8), kept as an option (``flightsim design --step-law``,
 ``guidance_overrides=STEP_LAW``): the kick end and the separation cap entered as steps, no feed-forward of the
 commanded acceleration, the wind angle's rate or the alpha filter's lag, the trim nulling the thrust moment only,

@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from flightsim.errors import check_positive, check_range
-from gnc.scalar import BLOCK_JIT
+from gnc.scalar import BLOCK_JIT, rho_v as _rho_v
 
 JIT = dict(BLOCK_JIT)   # no reference counting, no division checks: gnc.scalar.BLOCK_JIT
 
@@ -605,7 +605,7 @@ def estimate(p, s, first, dt, accel_ref, pe, nav, onb, air, xcp, est):
         # the rate damping of the onboard aerodynamic model (Clp, Cmq, Cnr) at the estimated rate: a pure moment,
         # which the sensed force does not show (on the A.L.S. pitch axis 0.6-2.5e6 N m at 20-60 s; left out, the
         # estimate ran tau x its acceleration, 0.025-0.05 deg/s, below the true rate)
-        rv = onb.rho * math.sqrt(2.0 * q_hat / onb.rho) if onb.rho > 0.0 else 0.0
+        rv = _rho_v(onb.rho, q_hat)
         wp0 = (onb.M_thr[0] + Max + onb.k_damp[0] * rv * s.x_rate[0]) / onb.J[0]
         wp1 = (onb.M_thr[1] + May + onb.k_damp[1] * rv * s.x_rate[1]) / onb.J[1]
         wp2 = (onb.M_thr[2] + Maz + onb.k_damp[2] * rv * s.x_rate[2]) / onb.J[2]

@@ -33,7 +33,7 @@ from runs.wiring import atmospheric_ascent as A
 
 def flight_conditions(args=None, with_model: bool = False):
     """Fly the nominal ascent and return the six pitch-loop conditions and the aerodynamic-moment feed-forward
-    flown at each, ``[(aero_ff, aero_ff_tau_s), ...]`` (with ``with_model``: and the onboard model they were taken
+    flown at each, ``[(aero_ff, aero_ff_tau_s, rate_damping_ff), ...]`` (with ``with_model``: and the onboard model they were taken
     from). args: vehicle, theta_f, alpha1, alpha2 [deg] (None: the mission file's shape), t_end [s]."""
     args = args or argparse.Namespace(vehicle="als", theta_f=None, alpha1=None, alpha2=None, t_end=None)
     veh, mis, site, winds, model = A.build(args)
@@ -67,22 +67,28 @@ def flight_conditions(args=None, with_model: bool = False):
              at("booster separation (-0.5 s)", k_sb, False), at("booster separation (+0.5 s, core)", k_sa, True),
              at("end of phase 3", k_end, True)]
     t_pre = pretrim[0] if pretrim else math.inf
-    ffs = [(cfg.aero_moment_ff if c.t < t_pre else 0.0, cfg.aero_moment_ff_tau_s) for c in conds]
+    kd = cfg.rate_damping_ff if cfg.rate_damping_model else 0.0
+    ffs = [(cfg.aero_moment_ff if c.t < t_pre else 0.0, cfg.aero_moment_ff_tau_s, kd) for c in conds]
     return (conds, ffs, model) if with_model else (conds, ffs)
 
 
 def table(conds, ffs=None, gains=None, dt=0.1):
-    """Margins at each condition with the feed-forward flown there (ffs, ``flight_conditions``; None: none) and,
-    where one is flown, without it (keys ``*_no_ff``)."""
+    """Margins at each condition with the feed-forwards flown there (ffs, ``flight_conditions``: (aero_ff, tau,
+    rate_damping_ff), a missing third 0; None: none); where the aerodynamic-moment one is flown, without it (keys
+    ``*_no_ff``, the damping's kept); where the damping's is flown, without that one (``*_no_dff``: the law before
+    session 12). The plant has the onboard model's rate damping (``PitchCondition.k_damp``)."""
     gains = gains or AttitudeGains()
     rc = design_rate_filter(dt=dt)
     rows = []
-    for c, (k_ff, tau) in zip(conds, ffs or [(0.0, 0.5)] * len(conds)):
-        m = margins(loop_transfer(c, gains, rc, dt, k_ff, tau))
-        m0 = margins(loop_transfer(c, gains, rc, dt)) if k_ff else m
+    for c, ff in zip(conds, ffs or [(0.0, 0.5, 0.0)] * len(conds)):
+        k_ff, tau, k_d = (tuple(ff) + (0.0,))[:3]
+        m = margins(loop_transfer(c, gains, rc, dt, k_ff, tau, k_d))
+        m0 = margins(loop_transfer(c, gains, rc, dt, damping_ff=k_d)) if k_ff else m
+        md = margins(loop_transfer(c, gains, rc, dt, k_ff, tau)) if k_d else m
         rows.append({"condition": c.name, "t_s": c.t, "mach": c.mach, "Q_kPa": c.Q / 1e3, "K_v_1_s2": c.K_v,
-                     "M_alpha_1_s2": c.M_alpha, "aero_ff": k_ff, "aero_ff_tau_s": tau, **m,
-                     **{k + "_no_ff": v for k, v in m0.items()}})
+                     "M_alpha_1_s2": c.M_alpha, "M_q_1_s": c.M_q, "aero_ff": k_ff, "aero_ff_tau_s": tau,
+                     "damping_ff": k_d, **m, **{k + "_no_ff": v for k, v in m0.items()},
+                     **{k + "_no_dff": v for k, v in md.items()}})
     return rows
 
 
@@ -97,15 +103,17 @@ def yaw_conditions(conds, model):
     import dataclasses
     out = []
     for c in conds:
-        row, _ = model.mass_at(c.t)
+        row, cfg = model.mass_at(c.t)
         Jxx, Jzz, Jxz = row[4], row[6], row[7]
         Jeff = Jzz - Jxz * Jxz / Jxx
-        held = dataclasses.replace(c, name=c.name + ", roll held", Iyy=Jzz)
+        # the yaw rate damping of the onboard model (Cnr; the pitch one's place in the PitchCondition)
+        kdz = 0.0 if getattr(model, "damp", None) is None else float(model.damp[cfg, 2])
+        held = dataclasses.replace(c, name=c.name + ", roll held", Iyy=Jzz, k_damp=kdz)
         # roll free: M_beta = Q S CN_a (x_cp - x_cg) / J_eff, K_v = T l / J_zz and Z_beta unchanged; in the
         # PitchCondition's terms CN_a, m and T times k = J_zz / J_eff and the thrust arm over k
         k = Jzz / Jeff
         free = dataclasses.replace(c, name=c.name + ", roll free", Iyy=Jzz, CN_alpha=c.CN_alpha * k, m=c.m * k,
-                                   T=c.T * k, l_T=c.l_T / k)
+                                   T=c.T * k, l_T=c.l_T / k, k_damp=kdz * k)
         out.append((held, free, Jxz, Jeff))
     return out
 
@@ -130,10 +138,12 @@ def yaw_table(conds, model, gains=None, dt=0.1):
 
 def markdown(rows) -> str:
     ff = any("aero_ff" in r for r in rows)
+    dff = any(r.get("damping_ff") for r in rows)
     out = ["| condition | t [s] | Mach | Q [kPa] | K_v [1/s^2] | M_alpha [1/s^2] | GM up [dB] | GM down [dB] | "
            "PM [deg] | crossover [rad/s] | stable |" + (" aero-moment ff | without it: GM up / down [dB], PM [deg] |"
-                                                        if ff else ""),
-           "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if ff else "")]
+                                                        if ff else "")
+           + (" M_q [1/s] | without the damping ff: GM up / down [dB], PM [deg] |" if dff else ""),
+           "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|---|" if ff else "") + ("---|---|" if dff else "")]
     for r in rows:
         line = (f"| {r['condition']} | {r['t_s']:.1f} | {r['mach']:.2f} | {r['Q_kPa']:.1f} | {r['K_v_1_s2']:.3f} | "
                 f"{r['M_alpha_1_s2']:.3f} | {r['gm_up_db']:.1f} | {r['gm_low_db']:.1f} | {r['pm_deg']:.1f} | "
@@ -141,6 +151,9 @@ def markdown(rows) -> str:
         if ff:
             line += (f" {r['aero_ff']:g} (tau {r['aero_ff_tau_s']:g} s) | {r['gm_up_db_no_ff']:.1f} / "
                      f"{r['gm_low_db_no_ff']:.1f}, {r['pm_deg_no_ff']:.1f} |" if r.get("aero_ff") else " none | |")
+        if dff:
+            line += (f" {r['M_q_1_s']:.3f} | {r['gm_up_db_no_dff']:.1f} / {r['gm_low_db_no_dff']:.1f}, "
+                     f"{r['pm_deg_no_dff']:.1f} |" if r.get("damping_ff") else f" {r['M_q_1_s']:.3f} | |")
         out.append(line)
     return "\n".join(out)
 
