@@ -8,8 +8,10 @@ The flight conditions (airspeed, Q, Mach, thrust) come from the nominal closed-l
 default law); mass properties, thrust arm and aerodynamic derivatives from the flight software's onboard model. The
 control law is the one flown at each condition: with the aerodynamic-moment feed-forward of the trim
 (``aero_moment_ff``, low-passed ``aero_moment_ff_tau_s``) in phases 1-3 before the separation pre-trim, without
-it after (``gnc.control.attitude.aero_trim_s``); the table also gives the loop without it. Requirement: gain margin >= 6 dB on both sides (the vehicle
-is aerodynamically unstable, so the loop is conditionally stable) and phase margin >= 30 deg.
+it after (``gnc.control.attitude.aero_trim_s``), and the rate damping's (``rate_damping_ff``, every phase,
+``damping_trim_s``); the plant has the onboard model's rate damping (``PitchCondition.k_damp``); the table also gives
+the loop without the aerodynamic-moment feed-forward and without the damping's. Requirement: gain margin >= 6 dB on
+both sides (the vehicle is aerodynamically unstable, so the loop is conditionally stable) and phase margin >= 30 deg.
 """
 
 from __future__ import annotations
