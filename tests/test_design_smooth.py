@@ -260,10 +260,11 @@ def test_q_end_bound(lfl_problem):
 X_BOUNDED = np.array([89.39854, 6.40546, 4.06940]) * DEG
 # The optimum of that command on session 12's model (the law's acceleration on, the located events): measured
 # 89.39350 / 6.37114 / 4.09781 deg, 157,291 kg predicted, converged on the projected gradient (2.66e5 -> 6.8, 70
-# iterations); the 6DOF flying it 157,175 kg (-0.07 %). 0.005 / 0.034 / 0.028 deg from X_BOUNDED, which stays the
-# default: flown in the 6DOF, X_CMD carries +413 kg in the design wind, +178 kg in 1.0 x Van69 and +444 kg with thrust
-# +2 %, but -500 kg with thrust -2 % (the flyability case the Q_end bound stands for), whose PEG engagement Q rises
-# from 1.51 to 1.80 kPa; a change of the flown default wants the Monte Carlo pair re-measured (README, trajectory design)
+# iterations); the 6DOF flying it 157,280 kg (-0.01 %; 157,175 kg before session 12's pitch trim on the rate damping).
+# 0.005 / 0.034 / 0.028 deg from X_BOUNDED, which stays the default: flown in the 6DOF (with the trim), X_CMD carries
+# +399 kg in the design wind, +153 kg in 1.0 x Van69 and +428 kg with thrust +2 %, but -580 kg with thrust -2 % (the
+# flyability case the Q_end bound stands for), whose PEG engagement Q rises from 1.62 to 1.93 kPa; a change of the
+# flown default wants the Monte Carlo pair re-measured (README, trajectory design)
 X_CMD = np.array([89.39350, 6.37114, 4.09781]) * DEG
 
 
@@ -304,8 +305,8 @@ def test_mission_default_shape_trades_mass_for_a_low_engagement_q(lfl_problem):
 def test_command_design_agrees_with_the_sixdof():
     # issue 17.1's acceptance for the command users run (`flightsim design --wind-scale 0.6 --qalpha-limit 2750`, the
     # mission's Q_end bound): its design X_CMD predicted within 0.2 % of the 6DOF flying it from lift-off. Measured
-    # (session 12): 157,291 kg predicted, 157,175 kg flown (+0.074 %); the mission's default X_BOUNDED 156,891 against
-    # 156,760 kg (+0.083 %). History: session 10's model predicted X_BOUNDED 0.28 % above the 6DOF (157,205 kg):
+    # (session 12): 157,291 kg predicted, 157,280 kg flown (+0.007 %; +0.074 % before session 12's pitch trim on the
+    # rate damping); the mission's default X_BOUNDED 156,891 against 156,879 kg (+0.008 %; +0.083 % before the trim). History: session 10's model predicted X_BOUNDED 0.28 % above the 6DOF (157,205 kg):
     # perfect control of theta = gamma_air + alpha_cmd needs the law's own acceleration J theta'' (the gravity turn's
     # -0.014 to -0.018 deg/s^2 at 20-25 s, the Q-alpha limit's transients), which the 6DOF's loop flies and the
     # model's balance left out outside the kick-end blend (PredictiveModel(phase3_accel=True), session 11: 156,858 kg,
