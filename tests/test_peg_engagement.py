@@ -130,6 +130,33 @@ def test_peg_sideslip_limit_holds_the_bound_and_keeps_the_elevation(q_hat, yaw_d
         assert np.array_equal(u, u_I)
 
 
+def test_peg_sideslip_limit_wind_weight_zero_bounds_against_the_navigated_velocity():
+    """kw = 0 (``peg_sideslip_wind``, the default): the relative wind of the bound is the navigated velocity, whatever
+    wind is passed (a held air-data error of 46 m/s, Monte Carlo run 1379's): the sideslip against v_N is the bound
+    exactly (round-off), and with kw = 0 the call equals a call with zero wind bit for bit; kw = 1 is the call
+    without kw, bit for bit."""
+    from gnc.control.attitude import control_params, AttitudeGains, peg_sideslip_limit_s
+    from gnc.guidance.atmospheric import AtmosphericGuidanceConfig
+    assert AtmosphericGuidanceConfig().peg_sideslip_wind == 0.0
+    assert control_params(AttitudeGains(), 0.0)["b4_kw"][0] == 1.0
+    b_cap = 2.0 * DEG
+    v_N, held = np.array([-1480.0, -190.0, -520.0]), np.array([41.3, -20.4, 0.0])
+    nav, est = _messages(300.0, v_N, held)
+    chi, gam = math.atan2(v_N[1], v_N[0]), math.atan2(-v_N[2], math.hypot(v_N[0], v_N[1]))
+    el, psi = gam + 6.0 * DEG, chi - 5.5 * DEG
+    u_N = np.array([math.cos(el) * math.cos(psi), math.cos(el) * math.sin(psi), -math.sin(el)])
+    u_I = nav.C_BI.T @ (nav.C_BN @ u_N)
+    u0, uz, u1, u1d = u_I.copy(), u_I.copy(), u_I.copy(), u_I.copy()
+    peg_sideslip_limit_s(b_cap, 10.0, nav, est, u0, held, 0.0)
+    peg_sideslip_limit_s(b_cap, 10.0, nav, est, uz, np.zeros(3), 1.0)
+    peg_sideslip_limit_s(b_cap, 10.0, nav, est, u1, held, 1.0)
+    peg_sideslip_limit_s(b_cap, 10.0, nav, est, u1d, held)
+    assert np.array_equal(u0, uz) and np.array_equal(u1, u1d)
+    assert abs(_sideslip_along(u0, nav.C_BI, nav.C_BN, v_N)) == pytest.approx(b_cap, abs=1e-12)
+    # against the held wind the truth (no wind) sees more: the frame error of the held estimate
+    assert abs(_sideslip_along(u1, nav.C_BI, nav.C_BN, v_N)) > b_cap + 0.5 * DEG
+
+
 def test_peg_sideslip_limit_off_without_air():
     """No bound (b_cap 0), no air (Q_hat 0, NaN) or a bound past 90 deg: the direction is PEG's own, bit for bit."""
     from gnc.control.attitude import peg_sideslip_limit_s

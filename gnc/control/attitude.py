@@ -71,7 +71,7 @@ class AttitudeGains:
 CTRL_PARAMS = np.dtype([("K_N", "f8", (3,)), ("K_P", "f8", (3,)), ("K_I", "f8", (3,)), ("w_max", "f8", (3,)),
                         ("pt_t0", "f8"), ("pt_ramp", "f8"), ("pt_g", "i8"), ("pt_dpost", "f8"),
                         ("p4_thrust", "b1"), ("az", "f8"), ("u_rate", "f8"), ("u_acc", "f8"), ("ma_ff", "f8"),
-                        ("ma_tau", "f8"), ("caz", "f8"), ("saz", "f8"), ("b4", "f8"), ("q4", "f8"), ("md_ff", "f8")],
+                        ("ma_tau", "f8"), ("caz", "f8"), ("saz", "f8"), ("b4", "f8"), ("q4", "f8"), ("md_ff", "f8"), ("b4_kw", "f8")],
                        align=True)
 """Control parameters: gains per axis (roll, pitch, yaw), separation pre-trim (start [s], ramp [s], fixed group,
 post-separation deflection [rad]; start +inf: none), phase-4 pointing of the trimmed thrust axis (else body x),
@@ -82,7 +82,8 @@ fraction (0: none) and the time constant of its low-pass [s]; the cosine and sin
 the compiled functions of the frame: the same values it would compute every frame); the phase-4 sideslip bound
 of the guidance direction, b4 [rad] (0: none) and the dynamic pressure q4 [Pa] below which it opens
 (``peg_sideslip_limit_s``); the fraction of the onboard model's aerodynamic pitch rate damping the trim balances
-(``damping_trim_s``; 0: none)."""
+(``damping_trim_s``; 0: none); the weight of the wind estimate in the phase-4 sideslip bound's relative wind (1: the
+held estimate; 0: the navigated velocity, no wind)."""
 
 
 @njit(**JIT)
@@ -109,7 +110,8 @@ in the record so that the compiled block allocates nothing per frame."""
 def control_params(gains: "AttitudeGains", azimuth_rad: float, pretrim: tuple = (), p4_thrust: bool = True,
                    u_rate_rad_s: float = 3.0 * math.pi / 180, u_acc_rad_s2: float = 2.0 * math.pi / 180,
                    aero_ff: float = 0.0, aero_ff_tau_s: float = 0.1, peg_beta_max: float = 0.0,
-                   peg_beta_q_floor: float = 10.0, damping_ff: float = 0.0) -> np.ndarray:
+                   peg_beta_q_floor: float = 10.0, damping_ff: float = 0.0,
+                   peg_beta_wind: float = 1.0) -> np.ndarray:
     """(1,) CTRL_PARAMS record. Arguments: gains the AttitudeGains; azimuth_rad the launch azimuth [rad]; pretrim
     () or the separation pre-trim (t_start_s, ramp_s, g_fix, delta_post_rad) of
     gnc.fsw.atmospheric_phases.separation_pretrim; p4_thrust: in phase 4 the trimmed thrust axis (True) or the body x axis
@@ -120,8 +122,10 @@ def control_params(gains: "AttitudeGains", azimuth_rad: float, pretrim: tuple = 
     peg_beta_max [rad] the phase-4 sideslip bound of the guidance direction (``peg_sideslip_limit_s``; 0: none) and
     peg_beta_q_floor [Pa] the dynamic pressure below which it opens as peg_beta_max q_floor / Q; damping_ff the
     fraction of the onboard model's aerodynamic pitch rate damping at the estimated rate the pitch trim balances
-    (``damping_trim_s``; 0: none)."""
+    (``damping_trim_s``; 0: none); peg_beta_wind the weight of the wind estimate in that bound's relative wind
+    (1: the held estimate; 0: none, the navigated velocity)."""
     check_range("aero_ff", aero_ff, 0.0, 1.0)
+    check_range("peg_beta_wind", peg_beta_wind, 0.0, 1.0)
     check_range("damping_ff", damping_ff, 0.0, 1.0)
     check_range("peg_beta_max", peg_beta_max, 0.0, math.pi / 2)
     check_range("peg_beta_q_floor", peg_beta_q_floor, 0.0, 1e5)
@@ -129,6 +133,7 @@ def control_params(gains: "AttitudeGains", azimuth_rad: float, pretrim: tuple = 
     p = np.zeros(1, CTRL_PARAMS)
     p["ma_ff"], p["ma_tau"] = aero_ff, aero_ff_tau_s
     p["md_ff"] = damping_ff
+    p["b4_kw"] = peg_beta_wind
     p["b4"], p["q4"] = peg_beta_max, peg_beta_q_floor
     p["u_rate"], p["u_acc"] = u_rate_rad_s, u_acc_rad_s2
     p["az"] = azimuth_rad
@@ -764,7 +769,7 @@ def blend_direction_s(p, s, dt, nav, onb, u_tgt, u_out):
 
 
 @njit(**JIT)
-def peg_sideslip_limit_s(b_cap, q_floor, nav, est, u, wind):
+def peg_sideslip_limit_s(b_cap, q_floor, nav, est, u, wind, kw=1.0):
     """Yaw steering phased in as Q falls (phase 4): the guidance direction u (3,) (ECI unit vector) turned about
     the local vertical, in place, so that the sideslip of the attitude flown along it (trimmed thrust axis on u,
     body y horizontal: ``attitude_errors_w``) obeys ``|beta| <= b_cap max(1, q_floor / Q_hat)``; its elevation is
@@ -784,14 +789,15 @@ def peg_sideslip_limit_s(b_cap, q_floor, nav, est, u, wind):
     heading of u), so the heading difference is clipped to ``asin(sin(beta_max) / cos(gamma))``.
 
     Arguments: b_cap the bound [rad] (<= 0: none), q_floor [Pa]; nav (C_BI, C_BN, v_N), est (q_hat, wind) the
-    messages; u (3,) the direction, updated."""
+    messages; u (3,) the direction, updated; kw the weight of the wind in the relative wind (1: wind; 0: the
+    navigated velocity)."""
     q = est.q_hat
     if not (b_cap > 0.0 and q > 0.0 and math.isfinite(q)):
         return
     b_max = b_cap * max(1.0, q_floor / q)
     if b_max >= 0.5 * math.pi:
         return
-    v0, v1, v2 = nav.v_N[0] - wind[0], nav.v_N[1] - wind[1], nav.v_N[2] - wind[2]
+    v0, v1, v2 = nav.v_N[0] - kw * wind[0], nav.v_N[1] - kw * wind[1], nav.v_N[2] - kw * wind[2]
     vh = math.sqrt(v0 * v0 + v1 * v1)
     V = math.sqrt(vh * vh + v2 * v2)
     if not (vh > 1.0):
@@ -830,7 +836,7 @@ def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
     # steering block in every phase: gnc.guidance.atmospheric's velocity-following yaw), not the air-data estimate
     # frozen at its low-Q value at the end of phase 3; the estimate where no wind is held (no such steering block)
     if cmd.steer_dir and p.b4 > 0.0:
-        peg_sideslip_limit_s(p.b4, p.q4, nav, est, cmd.u_I, cmd.vf_wind if cmd.vf_held else est.wind)
+        peg_sideslip_limit_s(p.b4, p.q4, nav, est, cmd.u_I, cmd.vf_wind if cmd.vf_held else est.wind, p.b4_kw)
     if cmd.steer_dir and p.u_rate < math.inf:
         u = s.sc_u
         blend_direction_s(p, s, dt, nav, onb, cmd.u_I, u)

@@ -203,7 +203,8 @@ class AscentFlightSoftware:
                                               aero_ff_tau_s=self.guidance.aero_moment_ff_tau_s,
                                               peg_beta_max=self.guidance.peg_sideslip_max_rad,
                                               peg_beta_q_floor=self.guidance.peg_sideslip_q_floor_pa,
-                                              damping_ff=self.guidance.rate_damping_ff))
+                                              damping_ff=self.guidance.rate_damping_ff,
+                                              peg_beta_wind=self.guidance.peg_sideslip_wind))
         self._up = np.ascontiguousarray(np.asarray(self.block_params if len(self.block_params) else (0.0,), float))
         if self.blocks or self.backend == "python":
             self._pre, self._post, self._frame = FK.make_frame(python=self.backend == "python", **self.blocks)

@@ -720,7 +720,11 @@ class AtmosphericGuidanceConfig:
     and 10 Pa, the Q floor of the sideslip counted after PEG engagement; 0: PEG's direction as it comes; the
     relative wind with the wind estimate held at yaw_follow_wind_q_pa when yaw_follow is on). Without it
     the sideslip grew with PEG's yaw steering to 3.8 deg at Q = 21 Pa in the thrust -2 % flight; with it the four
-    acceptance cases keep <= 2.13 deg for 1-17 kg of on-orbit mass, README closed-loop ascent).
+    acceptance cases keep <= 2.13 deg for 1-17 kg of on-orbit mass, README closed-loop ascent). peg_sideslip_wind: the weight
+    of the held wind estimate in that bound's relative wind (0, default: the navigated velocity, no wind; 1: the
+    estimate held at yaw_follow_wind_q_pa): at Q_hat 5 kPa (35 km) the held estimate is air-data error, not wind (the
+    dispersed winds vanish above 66,000 ft; Monte Carlo run 1379: 46 m/s held, turning the bound's frame by 0.97 deg
+    from the true relative wind, 3.10 deg of true sideslip at a 2 deg bound).
     yaw_follow, yaw_follow_window_s (t1, t2) [s], yaw_follow_q_min_pa [Pa]: the velocity-following yaw before PEG
     engagement (``yaw_follow_weight_s``, ``gnc.control.attitude.yaw_relief_step_s``): the sideslip relief's yaw
     offset also takes ``w b_az``, the whole sideslip of the azimuth-hold attitude times a weight rising from 0 at
@@ -774,6 +778,7 @@ class AtmosphericGuidanceConfig:
     rate_damping_ff: float = 1.0
     peg_sideslip_max_rad: float = 2.0 * K.DEG
     peg_sideslip_q_floor_pa: float = 10.0
+    peg_sideslip_wind: float = 0.0
     yaw_follow: bool = True
     yaw_follow_window_s: tuple = (10.0, 3.0)
     yaw_follow_q_min_pa: float = 10.0
@@ -811,6 +816,7 @@ class AtmosphericGuidanceConfig:
         check_range("guidance.rate_damping_ff", self.rate_damping_ff, 0.0, 1.0)
         check_range("guidance.peg_sideslip_max_rad", self.peg_sideslip_max_rad, 0.0, math.pi / 2)
         check_range("guidance.peg_sideslip_q_floor_pa", self.peg_sideslip_q_floor_pa, 0.0, 1e5)
+        check_range("guidance.peg_sideslip_wind", self.peg_sideslip_wind, 0.0, 1.0)
         check_range("guidance.yaw_follow_q_min_pa", self.yaw_follow_q_min_pa, 0.0, 1e5)
         check_range("guidance.yaw_follow_wind_q_pa", self.yaw_follow_wind_q_pa, 0.0, 1e6)
         fr = tuple(self.yaw_follow_window_s)
