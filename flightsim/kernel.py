@@ -984,9 +984,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
             if n_cond > 0:
                 for j in range(nx):
                     xs[j] = xi[j]
-            code = _rk4(tc0, h1, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n,
-                        eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne, wn, gu,
-                        gust_s, earth_p, nE, nG, work, ydummy, hint)
+            code = _rk4_inl(tc0, h1, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint)
             if code == 4:
                 _stop(di, ST_TABLE, k, i, ev, ev_n, tc0)
                 break
@@ -1013,9 +1011,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                                 sm = 0.5 * (lo + hi)
                             for j in range(nx):
                                 xt[j] = xs[j]
-                            _rk4(tc0, sm, xt, k1, k2, dxs, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach,
-                                 ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne, wn, gu, gust_s,
-                                 earth_p, nE, nG, work, ydummy, hint)
+                            _rk4(tc0, sm, xt, k1, k2, dxs, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint)
                             gm = _cond_value(tc0 + sm, xt, di, uc, pmi, vt, et, nE, nG, work, yv, dxs, hint, act_i[a, 3],
                                              act_f[a, 1])
                             if gm >= 0.0:
@@ -1038,9 +1034,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                     for j in range(nx):
                         xi[j] = xs[j]
                     if s_hit > 0.0:
-                        _rk4(tc0, s_hit, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach,
-                             ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, wa, wne, wn, gu, gust_s, earth_p,
-                             nE, nG, work, ydummy, hint)
+                        _rk4(tc0, s_hit, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint)
                     act_t[i, a_hit] = tc0 + s_hit + act_f[a_hit, 0]
                     _event(ev, ev_n, i, k, EV_CONDITION, a_hit, tc0 + s_hit)
                     n_cond -= 1
@@ -1112,9 +1106,7 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
 
 
 @njit(**KJIT)
-def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f,
-         ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE,
-         nG, work, yd, hint):
+def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint):
     """One classical RK4 step of length h in place; returns 4 (table out of range), -1 (clamped) or 0.
 
     The four stages run in one loop around a single (inlined) derivative call: k1 holds the stage derivative, k2
@@ -1124,6 +1116,8 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea
     (stages 1 and 2) and once at t + h (stage 3 and the end of the step). yd: a scratch row (>= the state's
     length; no output is written here).
     """
+    ea_i, ea_f = vt[5], vt[6]
+    earth_p = et[7]
     nx = xi.shape[0]
     nA = ea_i.shape[0]
     iD = 13 + nE
@@ -1141,8 +1135,6 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea
     s3 = s0 * cf + c0 * sf
     for j in range(nx):
         xt[j] = xi[j]
-    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
-    et = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p)
     table_out = False
     clamped = False
     for st in range(4):
@@ -1198,6 +1190,12 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea
     if clamped:
         return -1
     return 0
+
+
+# the step inlined at the stepper's main call site (the same function with the same flags, so the same arithmetic;
+# the other two sites, a sequence condition's location and its redo, are rare): a call copies the structures of
+# its array arguments onto the stack, every step of every run (perf, twelfth session)
+_rk4_inl = njit(inline="always", **KJIT)(_rk4.py_func)
 
 
 @njit(**KJIT)

@@ -41,16 +41,22 @@ TELE = ("phase", "alpha_hat_rad", "alpha_aero_rad", "alpha_att_rad", "q_hat_Pa",
         "delta_trim_rad", "sat_pitch", "h_rise_m", "alt_hat_m", "airdata_weight")
 IT = {n: i for i, n in enumerate(TELE)}
 
-# the slots (module globals read by the frame code; make_frame rebinds them)
+# the slots (module globals read by the frame code; make_frame rebinds them). The three blocks that read the
+# onboard tables (``OnboardTables``: a namedtuple of 18 arrays, about 160 machine words) fill their slots inlined:
+# the same Python function compiled into the frame with the same flags (``BLOCK_JIT``: no fastmath, so the same
+# arithmetic, bit for bit), instead of a call that copies the tables' array structures onto the stack for every
+# run in every frame (perf, twelfth session: those copies before the onboard-model and air-data calls were
+# about 9 % of a Monte Carlo worker's CPU)
+_inline = njit(inline="always", **JIT)
 NAVIGATION = _navigate
-ONBOARD = _onboard
-AIR_DATA = _air_data
+ONBOARD = _inline(_onboard.py_func)
+AIR_DATA = _inline(_air_data.py_func)
 ESTIMATORS = _estimate
 PHASE_LOGIC = phase_logic
 ATTITUDE_PROGRAM = rise_and_kick
 STEERING = steer_with_load_relief
 EXO_GUIDANCE = hold_attitude
-CONTROL = _control
+CONTROL = _inline(_control.py_func)
 SLOTS = ("NAVIGATION", "ONBOARD", "AIR_DATA", "ESTIMATORS", "PHASE_LOGIC", "ATTITUDE_PROGRAM", "STEERING",
          "EXO_GUIDANCE", "CONTROL")
 
