@@ -890,8 +890,23 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
     (act_t), and the crossing of a sequence condition (found by regula falsi on the RK4 sub-step from the step
     start, to 1e-10 s). Events carry their exact time.
     sc: scratch rows from _scratch (the stepper runs without the reference-counting runtime, so it does not
-    allocate).
+    allocate). The body is ``_advance`` (the arrays in three tuples), inlined here and into ``advance_serial_sc``.
     """
+    return _advance_inl(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
+                        (mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s,
+                         ae_n), (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p), nE, nG,
+                        (act_i, act_f, act_t, act_g), sc)
+
+
+def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, eb, nE, nG, sq, sc):
+    """``advance_one`` with the vehicle arrays vb = (mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach,
+    ae_alpha, ae_tab, ae_cd, ae_s, ae_n), the environment arrays eb = (atm_s, atm_tab, w_alt, w_ne, w_n, gust,
+    gust_s, earth_p) and the sequence arrays sq = (act_i, act_f, act_t, act_g) as tuples: 18 arguments, so that a
+    call is not a star-args call and numba can inline it (``_advance_inl``: a call passed the structures of ~40
+    array arguments on the stack, for every run in every frame)."""
+    mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n = vb
+    atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p = eb
+    act_i, act_f, act_t, act_g = sq
     nx = x.shape[1]
     xi = x[i]
     di = disc[i]
@@ -1192,6 +1207,9 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint):
     return 0
 
 
+_advance_inl = njit(inline="always", **KJIT)(_advance)
+
+
 # the step inlined at the stepper's main call site (the same function with the same flags, so the same arithmetic;
 # the other two sites, a sequence condition's location and its redo, are rare): a call copies the structures of
 # its array arguments onto the stack, every step of every run (perf, twelfth session)
@@ -1323,11 +1341,13 @@ def advance_serial_sc(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, s
     """``advance_serial`` with the caller's scratch sc (``_scratch``; its hint row may hold any brackets), compiled
     without numba's reference-counting runtime: a driver compiled with it counts references to every one of its
     ~40 array arguments around each run's ``advance_one`` call (perf, eleventh session: 3-4 % of a Monte Carlo
-    worker's CPU in the compiled executive, which calls this every frame)."""
+    worker's CPU in the compiled executive, which calls this every frame). The per-run advance is inlined
+    (``_advance_inl``), its array tuples built once per call."""
+    vb = (mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
+    eb = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p)
+    sq = (act_i, act_f, act_t, act_g)
     for jj in range(idx.shape[0]):
-        advance_one(idx[jj], nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, mp_bp, mp_rows, mp_n,
-                    el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne,
-                    w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g, sc)
+        _advance_inl(idx[jj], nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, eb, nE, nG, sq, sc)
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -1348,14 +1368,27 @@ def _outputs_one(i, k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_
     """Output channels of trajectory i at step k: ``deriv`` at t = k dt (the same arithmetic: the Earth-rotation
     angle's cos/sin from earth_p[4] t + earth_p[5]), with the caller's scratch dx (>= nx) and work (>= 19 + nM),
     so that it neither allocates nor counts references (the output channels are evaluated every frame); want 1
-    every channel, 2 those of ``Y_LIGHT`` only (``deriv_cs``)."""
+    every channel, 2 those of ``Y_LIGHT`` only (``deriv_cs``). The body is ``_outputs_run`` (inlined)."""
+    _outputs_run_inl(i, k, dt, x, disc, ucmd, pm, y,
+                     (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n),
+                     (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p), nE, nG, dx, work, hint, want)
+
+
+def _outputs_run(i, k, dt, x, disc, ucmd, pm, y, vt, eb, nE, nG, dx, work, hint, want):
+    """``_outputs_one`` with the vehicle tuple vt of ``deriv_cs`` and the batch's environment arrays eb = (atm_s,
+    atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p): 16 arguments, so that numba can inline it
+    (``_outputs_run_inl``; the compiled executive's driver ``outputs_of_sc`` calls it for every run in every
+    frame)."""
+    atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p = eb
     t = k * dt
     th = earth_p[4] * t + earth_p[5]
     cth = math.cos(th)
     sth = math.sin(th)
-    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
     et = (atm_s, atm_tab, w_alt[i], w_ne[i], w_n[i:i + 1], gust[i], gust_s, earth_p)
     deriv_cs(t, cth, sth, x[i], dx, disc[i], ucmd[i], pm[i], vt, et, nE, nG, work, want, y[i], hint)
+
+
+_outputs_run_inl = njit(inline="always", **KJIT)(_outputs_run)
 
 
 @njit(**JIT)
@@ -1401,10 +1434,10 @@ def outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, sc,
     (``advance_serial_sc``)."""
     want = light if light > 1 else (2 if light else 1)
     dx, work, hint = sc[0], sc[3], sc[8]
+    vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
+    eb = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p)
     for jj in range(idx.shape[0]):
-        _outputs_one(idx[jj], k, dt, x, disc, ucmd, pm, y, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach,
-                     ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE,
-                     nG, dx, work, hint, want)
+        _outputs_run_inl(idx[jj], k, dt, x, disc, ucmd, pm, y, vt, eb, nE, nG, dx, work, hint, want)
 
 
 @njit(parallel=True, cache=True, nogil=True)
