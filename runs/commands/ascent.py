@@ -93,7 +93,7 @@ def main(args) -> int:
     setup = setup_from_args(args)
     t0 = time.perf_counter()
     print("ascent: preparing the flight (the first run on a machine compiles the dynamics and flight software, "
-          "1-3 min; later runs load them from the disk cache)", flush=True)
+          "about 5 min; later runs load them from the disk cache)", flush=True)
     bar = []        # made at the first simulated second, so its rate and time left exclude the preparation
     last = [0.0]
 
