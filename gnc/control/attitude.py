@@ -717,10 +717,8 @@ def damping_trim_s(p, onb, est):
     pitch error. Balanced, the rate loop's closed-loop damping is K_N itself (the design's) instead of K_N + |M_q|:
     the margins study judges it with the damping in the plant (``gnc.control.margins``).
 
-    Arguments: p the CTRL_PARAMS record (md_ff); onb, est the onboard and estimator messages (k_damp, rho; q_hat,
-    w_hat)."""
-    if p.md_ff <= 0.0:
-        return 0.0
+    Arguments: p the CTRL_PARAMS record (md_ff; ``control`` calls this only when md_ff > 0); onb, est the onboard
+    and estimator messages (k_damp, rho; q_hat, w_hat)."""
     return p.md_ff * (onb.k_damp[1] * _rho_v(onb.rho, est.q_hat) * est.w_hat[1])
 
 
@@ -788,8 +786,8 @@ def peg_sideslip_limit_s(b_cap, q_floor, nav, est, u, wind, kw=1.0):
     psi_u)`` (chi, gamma the heading and flight-path angle of the air-relative velocity v_N - wind, psi_u the
     heading of u), so the heading difference is clipped to ``asin(sin(beta_max) / cos(gamma))``.
 
-    Arguments: b_cap the bound [rad] (<= 0: none), q_floor [Pa]; nav (C_BI, C_BN, v_N), est (q_hat, wind) the
-    messages; u (3,) the direction, updated; kw the weight of the wind in the relative wind (1: wind; 0: the
+    Arguments: b_cap the bound [rad] (<= 0: none), q_floor [Pa]; nav (C_BI, C_BN, v_N), est (q_hat) the messages;
+    u (3,) the direction, updated; wind (3,) the wind estimate [m/s, NED]; kw the weight of the wind in the relative wind (1: wind; 0: the
     navigated velocity)."""
     q = est.q_hat
     if not (b_cap > 0.0 and q > 0.0 and math.isfinite(q)):
@@ -832,9 +830,10 @@ def control(p, s, tab, ts, dt, nav, onb, est, cmd, delta_out):
     (gnc.fsw.messages; cmd.u_I is replaced by the direction flown); delta_out (G,2) the commanded deflections [rad],
     written.
     """
-    # the phase-4 bound against the guidance's wind estimate held from Q_hat 5 kPa (cmd.vf_wind, written by the
-    # steering block in every phase: gnc.guidance.atmospheric's velocity-following yaw), not the air-data estimate
-    # frozen at its low-Q value at the end of phase 3; the estimate where no wind is held (no such steering block)
+    # the phase-4 sideslip bound: its relative wind is the navigated velocity minus p.b4_kw times the guidance's wind
+    # estimate held from Q_hat 5 kPa (cmd.vf_wind, written by the steering block in every phase), or the estimator's
+    # where none is held (no such steering block); the flight software's default weight is 0 (peg_sideslip_wind:
+    # above 35 km the held estimate is air-data error, not wind)
     if cmd.steer_dir and p.b4 > 0.0:
         peg_sideslip_limit_s(p.b4, p.q4, nav, est, cmd.u_I, cmd.vf_wind if cmd.vf_held else est.wind, p.b4_kw)
     if cmd.steer_dir and p.u_rate < math.inf:

@@ -656,8 +656,8 @@ def _top_crossing(d, v, a, dt, above):
     fe = d + v * dt + 0.5 * a * dt * dt
     if (fe >= 0.0) == (d >= 0.0):
         return -1.0
-    # one sign change on [0, dt]: the root by the stable quadratic formula (linear when a vanishes), then a few
-    # safeguarded Newton steps to round-off
+    # one sign change on [0, dt]: Newton's method from the linear root, safeguarded by the bracket (a step that
+    # leaves it bisects), to round-off
     lo, hi = 0.0, dt
     tau = -d / v if v != 0.0 else 0.5 * dt
     if not (lo < tau < hi):
@@ -1752,9 +1752,10 @@ class PredictiveModel:
                  with the wind's and the density's altitude gradients smoothed in the law's rate (no jumps at the
                  tables' nodes), the law's rate differenced inside the RK step and the law flown on the step's
                  branch (``_alpha_cmd``, C_QBR). At the command's session-10 design (89.3985 / 6.4055 / 4.0694 deg)
-                 the prediction falls from 157,204 to 156,891 kg (6DOF 156,760 kg: -0.28 -> +0.08 %); the
-                 command's session-12 design 89.3935 / 6.3711 / 4.0978 deg: 157,291 kg, 6DOF 157,175 kg (+0.07 %),
-                 converged (tests/test_design_smooth.py). Session 11 had it off by default: its objective kinked
+                 the prediction falls from 157,204 to 156,891 kg (the 6DOF with session 12's pitch trim on the
+                 rate damping 156,879 kg: +0.008 %; before the trim 156,760 kg); the command's session-12 design
+                 89.3935 / 6.3711 / 4.0978 deg: 157,291 kg, 6DOF 157,280 kg (+0.007 %; 157,175 kg before the
+                 trim), converged (tests/test_design_smooth.py). Session 11 had it off by default: its objective kinked
                  (0.4-2.9 kg third differences at 2e-4 deg) where the law's acceleration, read over the second after
                  the Q-alpha clip's located start, took its Taylor-extrapolated back point onto the other branch,
                  and where the RK stages switched that branch on their own predicted Q.
