@@ -703,10 +703,13 @@ class DispersionSpec:
     def draw_batch(self, run_indices, seed: int) -> list[dict]:
         """Draws of several runs, each from its own generator; the gust series are generated together."""
         idx = [int(i) for i in run_indices]
-        out, prof_noise, turb_noise = [], [], []
+        out, prof_noise = [], []
         tg = self.gust_t_s
         K = tg.size
-        for i in idx:
+        # each run's turbulence noise is drawn from its generator straight into its slice of the batch's array
+        # (the same numbers as a new array per run, without stacking them)
+        turb_noise = np.empty((len(idx), *_turb.noise_shape(K))) if self.turbulence is not None else None
+        for j, i in enumerate(idx):
             rng = self.generator(seed, i)
             d: dict[str, Any] = {"run": i}
             for name, dist in self.variables.items():
@@ -736,16 +739,20 @@ class DispersionSpec:
             if tb is not None:
                 d["wind.turbulence.severity"] = tb.severity.sample(rng)
                 d["wind.turbulence.intensity_scale"] = tb.intensity_scale.sample(rng)
-                turb_noise.append(rng.standard_normal(_turb.noise_shape(K)))
+                rng.standard_normal(out=turb_noise[j])
             d["sensors.noise_seed"] = int(rng.integers(0, 2**63 - 1))
             out.append(d)
         if self.random_profile is not None and self.profile_model == "random":
             self._profiles(out, np.stack(prof_noise))
-        gust = np.zeros((len(idx), K, 3))
+        # the batch's gusts: zero, plus the turbulence (written in place: 0.0 + its values), plus the discrete
+        # gusts (added in place to the runs that have one); run j's series is the view gust[j]
+        gust = np.empty((len(idx), K, 3))
         if self.turbulence is not None:
-            gust += self._turbulence(out, np.stack(turb_noise), tg)
+            self._turbulence(out, turb_noise, tg, gust)
+        else:
+            gust[...] = 0.0
         if self.gust is not None:
-            gust += self._discrete_gusts(out, tg)
+            self._discrete_gusts(out, tg, gust)
         for j, d in enumerate(out):
             d["wind.gust.t_s"] = tg
             d["wind.gust.ned_m_s"] = gust[j]
@@ -791,7 +798,7 @@ class DispersionSpec:
             _store_profile(d, h, north, east)
         return N
 
-    def _turbulence(self, draws: list[dict], noise: np.ndarray, tg: np.ndarray) -> np.ndarray:
+    def _turbulence(self, draws: list[dict], noise: np.ndarray, tg: np.ndarray, out=None) -> np.ndarray:
         tb = self.turbulence
         p = self.nominal_path
         h = np.interp(tg, p["t"], p["altitude"])
@@ -800,10 +807,13 @@ class DispersionSpec:
         chi = np.interp(tg, p["t"], p["heading"])
         sev = np.array([d["wind.turbulence.severity"] for d in draws], dtype=object)
         scale = np.array([d["wind.turbulence.intensity_scale"] for d in draws], float)
-        return _turb.dryden_series(noise, tg, h, V, gam, chi, sev, scale, tb.above_table)
+        return _turb.dryden_series(noise, tg, h, V, gam, chi, sev, scale, tb.above_table, out=out)
 
-    def _discrete_gusts(self, draws: list[dict], tg: np.ndarray) -> np.ndarray:
-        out = np.zeros((len(draws), tg.size, 3))
+    def _discrete_gusts(self, draws: list[dict], tg: np.ndarray, out=None) -> np.ndarray:
+        """The runs' discrete gusts (1-cosine in path length, horizontal) added to out (N, K, 3) in place (a
+        new zeroed array if None); returns out."""
+        if out is None:
+            out = np.zeros((len(draws), tg.size, 3))
         path = self.nominal_path
         for j, d in enumerate(draws):
             p = "wind.discrete_gust."
@@ -818,8 +828,8 @@ class DispersionSpec:
             shape = np.where((s >= 0) & (s <= 2 * H), 0.5 * (1 - np.cos(np.pi * s / H)), 0.0)
             A = float(d[p + "amplitude"])
             az = float(d[p + "azimuth"])
-            out[j, :, 0] = A * shape * math.cos(az)
-            out[j, :, 1] = A * shape * math.sin(az)
+            out[j, :, 0] += A * shape * math.cos(az)
+            out[j, :, 1] += A * shape * math.sin(az)
         return out
 
 

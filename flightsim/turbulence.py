@@ -235,7 +235,7 @@ def unit_first_order_series(noise: np.ndarray, beta: np.ndarray) -> np.ndarray:
     noise (N, K) standard normal; beta (K-1,) or (N, K-1) normalised steps (V dt / L), a = exp(-beta).
     Returns (N, K). Exact discretisation of R(xi) = exp(-xi/L).
     """
-    n = np.ascontiguousarray(noise, dtype=float)
+    n = np.asarray(noise, dtype=float)       # a strided view of a run's noise is read in place (no copy)
     N, K = n.shape
     b = np.asarray(beta, float)
     a = _rows(np.exp(-b), N, K - 1)
@@ -251,7 +251,7 @@ def unit_second_order_series(noise: np.ndarray, beta: np.ndarray) -> np.ndarray:
     noise (N, K, 2) standard normal; beta (K-1,) or (N, K-1). Returns y (N, K) with R(xi) = (1 - xi/2L) e^(-xi/L)
     exactly at the sample points when beta is constant.
     """
-    n = np.ascontiguousarray(noise, dtype=float)
+    n = np.asarray(noise, dtype=float)       # a strided view of a run's noise is read in place (no copy)
     N, K, _ = n.shape
     b = np.asarray(beta, float)
     l11, l21, l22 = _second_order_noise_chol(b)
@@ -271,6 +271,27 @@ def wind_axes_to_ned(u, v, w, gamma_rad, chi_rad) -> np.ndarray:
     return np.stack([north, east, down], axis=-1)
 
 
+@numba.njit(cache=True)
+def _scaled_to_ned(scale, su, sv, sw, row, yu, yv, yw, cg, sg, cc, sc, out):  # pragma: no cover - compiled
+    """``wind_axes_to_ned(scale su yu, scale sv yv, scale sw yw, gamma, chi)`` added to zero, into out (N, K, 3),
+    without the (N, K) temporaries: the same operations in the same order on each element (so the same numbers:
+    products left to right as numpy evaluates ``cg * cc * u``, ``0.0 +`` as the sum into a zeroed gust array).
+    su/sv/sw (M, K): run i's intensities are row row[i]; cg, sg, cc, sc (1, K) shared or (N, K) per run."""
+    N, K = yu.shape
+    for i in range(N):
+        ri = row[i]
+        rp = i if cg.shape[0] > 1 else 0
+        si = scale[i]
+        for k in range(K):
+            u = si * su[ri, k] * yu[i, k]
+            v = si * sv[ri, k] * yv[i, k]
+            w = si * sw[ri, k] * yw[i, k]
+            cgk, sgk, cck, sck = cg[rp, k], sg[rp, k], cc[rp, k], sc[rp, k]
+            out[i, k, 0] = 0.0 + (cgk * cck * u - sck * v + sgk * cck * w)
+            out[i, k, 1] = 0.0 + (cgk * sck * u + cck * v + sgk * sck * w)
+            out[i, k, 2] = 0.0 + (-sgk * u + cgk * w)
+
+
 def noise_shape(n_samples: int) -> tuple[int, int]:
     """Shape of the standard-normal noise one run needs for ``dryden_series``: (K, 5) (u: 1, v: 2, w: 2)."""
     return (n_samples, 5)
@@ -278,13 +299,15 @@ def noise_shape(n_samples: int) -> tuple[int, int]:
 
 def dryden_series(noise: np.ndarray, t_s: np.ndarray, alt_m: np.ndarray, airspeed_m_s: np.ndarray,
                   gamma_rad: np.ndarray, chi_rad: np.ndarray, severity: str | np.ndarray = "moderate",
-                  intensity_scale=1.0, above_table: str = "zero", w20_m_s=None) -> np.ndarray:
+                  intensity_scale=1.0, above_table: str = "zero", w20_m_s=None, out=None) -> np.ndarray:
     """Dryden gust velocities in NED [m/s], shape (N, K, 3), along a nominal path sampled at t_s (K,).
 
     noise (N, K, 5) standard normal (one slice per run, from that run's own generator); alt_m [m above ground],
     airspeed_m_s [m/s], gamma_rad (flight-path angle, up positive), chi_rad (heading from north) are (K,) or
     (N, K). ``severity`` is one string or an (N,) array of strings; ``intensity_scale`` multiplies sigma (scalar
-    or (N,)); ``w20_m_s`` overrides the severity's wind at 20 ft (scalar or (N,)).
+    or (N,)); ``w20_m_s`` overrides the severity's wind at 20 ft (scalar or (N,)). ``out``: an (N, K, 3) float
+    array to write the gusts into (returned), else a new one; the values are those of a zeroed array plus the
+    gusts (+0.0 where a product is -0.0), as a caller summing gust sources into a zeroed array gets them.
     """
     noise = np.asarray(noise, float)
     if noise.ndim != 3 or noise.shape[2] != 5:
@@ -305,20 +328,24 @@ def dryden_series(noise: np.ndarray, t_s: np.ndarray, alt_m: np.ndarray, airspee
     Lu, Lv, Lw = scale_lengths_m(h)
     sev = np.broadcast_to(np.asarray(severity, dtype=object), (N,))
     w20 = np.broadcast_to(np.asarray(w20_m_s if w20_m_s is not None else np.nan, float), (N,))
-    su = np.empty((N, K)); sv = np.empty((N, K)); sw = np.empty((N, K))
+    # the intensities along the path: one row per distinct (severity, W20) when the path is shared, else per run
     hN = np.broadcast_to(h, (N, K))
+    rows: list = []
+    row = np.empty(N, np.int64)
     cache: dict = {}
     for i in range(N):
         w = None if not np.isfinite(w20[i]) else float(w20[i])
         key = (sev[i], w) if h.ndim == 1 else None
         if key is None or key not in cache:
-            val = intensities_m_s(hN[i], sev[i], w20_m_s=w, above_table=above_table)
+            rows.append(intensities_m_s(hN[i], sev[i], w20_m_s=w, above_table=above_table))
             if key is not None:
-                cache[key] = val
+                cache[key] = len(rows) - 1
+            row[i] = len(rows) - 1
         else:
-            val = cache[key]
-        su[i], sv[i], sw[i] = val
-    scale = np.broadcast_to(np.asarray(intensity_scale, float), (N,))[:, None]
+            row[i] = cache[key]
+    su, sv, sw = (np.ascontiguousarray(np.array([np.broadcast_to(r[c], (K,)) for r in rows], float))
+                  for c in range(3))
+    scale = np.ascontiguousarray(np.broadcast_to(np.asarray(intensity_scale, float), (N,)))
     # path step over [t_k, t_k+1] with the mean airspeed and the scale length at the start
     Vm = 0.5 * (V[..., 1:] + V[..., :-1])
     yu = unit_first_order_series(noise[:, :, 0], Vm * dt / Lu[..., :-1])
@@ -326,7 +353,16 @@ def dryden_series(noise: np.ndarray, t_s: np.ndarray, alt_m: np.ndarray, airspee
     yw = unit_second_order_series(noise[:, :, 3:5], Vm * dt / Lw[..., :-1])
     g = np.asarray(gamma_rad, float)
     c = np.asarray(chi_rad, float)
-    return wind_axes_to_ned(scale * su * yu, scale * sv * yv, scale * sw * yw, g, c)
+    if g.shape not in ((K,), (N, K)) or c.shape not in ((K,), (N, K)):
+        raise InputError("turbulence gamma_rad/chi_rad shape", (g.shape, c.shape), f"({K},) or ({N}, {K})")
+    path = [np.ascontiguousarray(np.broadcast_to(f(a), np.broadcast_shapes(g.shape, c.shape)).reshape(-1, K))
+            for f, a in ((np.cos, g), (np.sin, g), (np.cos, c), (np.sin, c))]
+    if out is None:
+        out = np.empty((N, K, 3))
+    elif out.shape != (N, K, 3) or out.dtype != np.float64 or not out.flags.c_contiguous:
+        raise InputError("turbulence out", (out.shape, str(out.dtype)), f"a C-contiguous float64 array ({N}, {K}, 3)")
+    _scaled_to_ned(scale, su, sv, sw, row, yu, yv, yw, *path, out)
+    return out
 
 
 class GustSeries:

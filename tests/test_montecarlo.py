@@ -327,6 +327,41 @@ def test_binomial_confidence_bounds():
     assert clopper_pearson(0, 10, 0.95) == pytest.approx((0.0, 1 - 0.025 ** 0.1))
 
 
+def test_confidence_bounds_equal_scipy_stats_to_the_last_bit():
+    # the study's statistics use scipy.special (betaincinv, bdtr) instead of importing scipy.stats (~0.8 s after
+    # the last run): the same numbers as scipy.stats' beta.ppf and binom.cdf, compared exactly
+    from scipy import stats as st
+    for n in (1, 2, 7, 10, 229, 230, 299, 500, 999, 1000, 2000, 5000):
+        for k in sorted({1, 2, n // 2, n - 1, n} & set(range(1, n + 1))):
+            for conf in (0.90, 0.95, 0.99, 0.9973):
+                a = 1 - conf
+                lo, hi = clopper_pearson(k, n, conf)
+                assert lo == float(st.beta.ppf(a / 2, k, n - k + 1))
+                assert hi == (1.0 if k == n else float(st.beta.ppf(1 - a / 2, k + 1, n - k)))
+                assert lower_bound_success(k, n, conf) == float(st.beta.ppf(1 - conf, k, n - k + 1))
+        for p, conf in ((0.99, 0.90), (0.99, 0.95), (0.95, 0.90), (0.01, 0.90)):
+            r = np.arange(1, n + 1)
+            ok = np.flatnonzero(st.binom.cdf(r - 1, n, p) >= conf)
+            assert order_statistic_rank(n, p, conf) == (int(r[ok[0]]) if ok.size else None)
+
+
+def test_study_statistics_do_not_import_scipy_stats(tmp_path):
+    # a fresh interpreter that runs a small serial study and its statistics never imports scipy.stats
+    import subprocess
+    import sys
+    code = ("import sys\n"
+            "from flightsim.dispersions import DispersionSpec\n"
+            "from flightsim.study import Study\n"
+            "from flightsim.study.toy import ToyFlight\n"
+            f"Study(ToyFlight(), DispersionSpec.from_dict({SPEC!r}), 8, seed=3, out_dir={str(tmp_path / 's')!r}, "
+            "workers=0, progress=False).run()\n"
+            "print('scipy.stats' in sys.modules)\n")
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True,
+                         env={**os.environ, "PYTHONPATH": str(root)})
+    assert out.stdout.strip().splitlines()[-1] == "False"
+
+
 def test_order_statistic_tolerance_bounds():
     # the maximum of n samples bounds the 99th percentile at 90 % confidence from n = 230 on (Wilks)
     assert order_statistic_rank(230, 0.99, 0.90) == 230

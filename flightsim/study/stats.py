@@ -21,32 +21,38 @@ PERCENTILES = (1, 5, 50, 95, 99)
 
 
 def preload() -> None:
-    """Import what the study's statistics and tables need (scipy.stats: about 1.3 s, most of it parsing
-    docstrings; pandas), so that a study can do it while its workers fly instead of after the last run
-    (``flightsim.study.Study``)."""
+    """Import what the study's statistics and tables need (pandas, about 0.2 s; scipy.special, 0.05 s once
+    scipy.linalg is loaded), so that a study can do it while its workers fly instead of after the last run
+    (``flightsim.study.Study``). The beta quantiles and binomial CDF below are scipy.special's functions, the same
+    ones scipy.stats' ``beta.ppf`` and ``binom.cdf`` evaluate (equal to the last bit: tests/test_study_stats.py),
+    without scipy.stats' import (about 0.8 s, most of it building its distributions' docstrings)."""
     import pandas  # noqa: F401
-    from scipy import stats  # noqa: F401
+    from scipy import special  # noqa: F401
+
+
+def _beta_ppf(q: float, a: float, b: float) -> float:
+    """The q-quantile of the Beta(a, b) distribution (scipy.special.betaincinv: the inverse of the regularised
+    incomplete beta function, which scipy.stats' ``beta.ppf`` calls)."""
+    from scipy import special
+
+    return float(special.betaincinv(a, b, q))
 
 
 def clopper_pearson(k: int, n: int, conf: float = 0.95) -> tuple[float, float]:
     """Exact two-sided (central) confidence interval on a binomial probability with k successes in n trials."""
-    from scipy import stats as _stats
-
     if n <= 0:
         return (0.0, 1.0)
     a = 1.0 - conf
-    lo = 0.0 if k == 0 else float(_stats.beta.ppf(a / 2, k, n - k + 1))
-    hi = 1.0 if k == n else float(_stats.beta.ppf(1 - a / 2, k + 1, n - k))
+    lo = 0.0 if k == 0 else _beta_ppf(a / 2, k, n - k + 1)
+    hi = 1.0 if k == n else _beta_ppf(1 - a / 2, k + 1, n - k)
     return lo, hi
 
 
 def lower_bound_success(k: int, n: int, conf: float = 0.95) -> float:
     """One-sided Clopper-Pearson lower bound on the success probability (k successes in n runs)."""
-    from scipy import stats as _stats
-
     if n <= 0 or k == 0:
         return 0.0
-    return float(_stats.beta.ppf(1 - conf, k, n - k + 1))
+    return _beta_ppf(1 - conf, k, n - k + 1)
 
 
 def success_run_bound(n: int, conf: float = 0.95) -> float:
@@ -56,12 +62,12 @@ def success_run_bound(n: int, conf: float = 0.95) -> float:
 
 def order_statistic_rank(n: int, p: float, conf: float) -> int | None:
     """Smallest 1-based rank r with P(X_(r) >= x_p) >= conf, or None if n is too small."""
-    from scipy import stats as _stats
+    from scipy import special
 
     if n <= 0:
         return None
     r = np.arange(1, n + 1)
-    cdf = _stats.binom.cdf(r - 1, n, p)
+    cdf = special.bdtr(r - 1, n, p)          # the binomial CDF (scipy.stats' binom.cdf)
     ok = np.flatnonzero(cdf >= conf)
     return int(r[ok[0]]) if ok.size else None
 

@@ -330,6 +330,14 @@ def flight_software(b, setup: AscentSetup, profile, blocks=None, block_params=()
     return FullAscentFlightSoftware(atm)
 
 
+def _cross3(a, b) -> np.ndarray:
+    """a x b of two 3-vectors: numpy.cross's products and differences (cp0 = a1 b2 - a2 b1, ...) in floats, the
+    same numbers without its ~70 us of axis handling (two per insertion, two insertions per Monte Carlo run)."""
+    a0, a1, a2 = float(a[0]), float(a[1]), float(a[2])
+    b0, b1, b2 = float(b[0]), float(b[1]), float(b[2])
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def insertion_errors(b, res: SimResult, run: int, t_cut: float) -> dict:
     """Errors at the cutoff instant against the mission target (radius, inertial speed, inertial flight-path
     angle, inclination), the state propagated back from the end of the run to t_cut."""
@@ -344,10 +352,10 @@ def insertion_errors(b, res: SimResult, run: int, t_cut: float) -> dict:
         r, v = coast_rk4(r, v, dtb / nst, nst, e.mu, e.a, e.J2)
     rn, vn = np.linalg.norm(r), np.linalg.norm(v)
     fpa = math.asin(float(np.dot(r, v)) / (rn * vn))
-    hvec = np.cross(r, v)
+    hvec = _cross3(r, v)
     inc = math.acos(hvec[2] / np.linalg.norm(hvec))
     a = 1.0 / (2.0 / rn - vn**2 / mis.mu_m3_s2)
-    e = np.linalg.norm(np.cross(v, hvec) / mis.mu_m3_s2 - r / rn)
+    e = np.linalg.norm(_cross3(v, hvec) / mis.mu_m3_s2 - r / rn)
     return {"altitude_m": float(rn - mis.earth_radius_m), "altitude_error_m": float(rn - mis.perigee_radius_m),
             "speed_m_s": float(vn), "speed_error_m_s": float(vn - mis.insertion_speed_m_s),
             "flight_path_angle_deg": fpa / DEG, "flight_path_angle_error_deg": (fpa - mis.flight_path_angle_rad) / DEG,

@@ -576,7 +576,9 @@ class AscentMC:
         if not all("wind.gust.ned_m_s" in d for d in draws):
             return None, 0.1
         t = np.asarray(draws[0]["wind.gust.t_s"], float)
-        g = np.stack([np.asarray(d["wind.gust.ned_m_s"], float) for d in draws])
+        g = _batch_of_views([d["wind.gust.ned_m_s"] for d in draws])
+        if g is None:
+            g = np.stack([np.asarray(d["wind.gust.ned_m_s"], float) for d in draws])
         if t.size < 2 or abs(t[0]) > 1e-12 or np.ptp(np.diff(t)) > 1e-9 * t[-1]:
             raise ValueError("wind.gust.t_s must start at 0 with a uniform step")
         return g, float(t[1] - t[0])
@@ -683,7 +685,7 @@ class AscentMC:
         atm = ph < 4
         deltas = [nm for nm in res.state_names if nm.startswith("delta_")]
         m = {"max_q_Pa": float(np.max(q)), "t_max_q_s": float(t[np.argmax(q)]),
-             "max_gimbal_deg": max(float(np.nanmax(np.abs(ch(nm)))) for nm in deltas) / DEG,
+             "max_gimbal_deg": ch.nanmax_abs(deltas) / DEG,
              "max_roll_rate_deg_s": float(np.max(roll)) / DEG, "max_pitch_yaw_rate_deg_s": float(np.max(pyr)) / DEG,
              "max_attitude_error_deg": float(fsw.att_max_rad[j]) / DEG,
              "max_alpha_in_air_deg": float(np.max(alpha_q)) / DEG,
@@ -831,6 +833,16 @@ class _RunRecords:
         self._xi = {nm: c for c, nm in enumerate(res.state_names)}
         self._yi = {nm: c for c, nm in enumerate(res.y_names)}
 
+    def nanmax_abs(self, names) -> float:
+        """max over the channels names of nanmax(|ch(name)|) (states only, as the gimbal deflections), in one
+        reduction over their columns: the same value (the largest of the channels' largest magnitudes)."""
+        if any(nm in self._yi or nm not in self._xi for nm in names):
+            return max(float(np.nanmax(np.abs(self(nm)))) for nm in names)
+        if self._x is None:
+            self._x = self.res.x[self.j][self.mask]
+        cols = [self._xi[nm] for nm in names]
+        return float(np.nanmax(np.abs(self._x[:, cols])))
+
     def __call__(self, name: str):
         # the precedence of SimResult.__getitem__: outputs, states, telemetry
         if name in self._yi:
@@ -842,6 +854,24 @@ class _RunRecords:
                 self._x = self.res.x[self.j][self.mask]
             return self._x[:, self._xi[name]]
         return self.res[name][self.j][self.mask]
+
+
+def _batch_of_views(arrs):
+    """The array whose consecutive rows arrs are (a batch's gust series as ``DispersionSpec.draw_batch`` makes
+    them: views gust[j] of one C-contiguous float array), else None: then the caller stacks copies. The same
+    values either way; this spares a copy of the batch's gust series (~12 MB for 125 runs)."""
+    if not arrs or not all(isinstance(a, np.ndarray) for a in arrs):
+        return None
+    base = arrs[0].base
+    if (not isinstance(base, np.ndarray) or base.dtype != np.float64 or not base.flags.c_contiguous
+            or base.ndim != arrs[0].ndim + 1 or base.shape[0] != len(arrs) or base.shape[1:] != arrs[0].shape):
+        return None
+    p0, step = base.__array_interface__["data"][0], base.strides[0]
+    for j, a in enumerate(arrs):
+        if (a.base is not base or a.shape != base.shape[1:] or a.strides != base.strides[1:]
+                or a.__array_interface__["data"][0] != p0 + j * step):
+            return None
+    return base
 
 
 def _deficit_kg(m_final_kg: float, dv_m_s: float, ve_m_s: float) -> float:
