@@ -96,6 +96,32 @@ def test_serial_records_failures_and_writes_outputs(serial_dir):
     assert sum(1 for _ in res.histories()) == N - 3
 
 
+def test_runs_csv_is_the_pandas_table_to_the_byte(serial_dir, tmp_path):
+    # runs.csv is written without pandas (write_table_csv): the bytes records_to_table(...).to_csv writes, for a
+    # study with failures (NaN metrics, empty failure classes, reasons with commas) and for records mixing ints
+    # with floats and missing values, bools with missing values, text with quotes and newlines
+    from flightsim.study.engine import records_to_table, write_table_csv
+    recs = load_study(serial_dir).records
+    records_to_table(recs).to_csv(tmp_path / "pandas.csv", index=False)
+    assert (serial_dir / "runs.csv").read_bytes() == (tmp_path / "pandas.csv").read_bytes()
+    base = {"seed": 1, "status": "ok", "reason": "", "wall_s": 0.5, "worker": "w"}
+    mixed = [dict(base, run=2, metrics={"a": 1, "b": 1.5, "c": True, "big": 2**62, "z": None},
+                  draws={"s": 'say "hi", then\nstop', "f": 1e-7, "i": 3}),
+             dict(base, run=0, status="failed", reason="loss of control at t = 1.0 s: rate 3,700 deg/s",
+                  metrics={"a": 2.25, "b": None, "c": False, "big": -5, "z": None, "x": -0.0},
+                  draws={"s": "plain", "f": float("inf"), "i": 4}),
+             dict(base, run=1, metrics={"a": 3, "c": None, "big": 7, "z": None, "x": 1e22},
+                  draws={"s": None, "f": 123456789.125, "i": 5, "only": 2})]
+    write_table_csv(mixed, tmp_path / "fast.csv")
+    records_to_table(mixed).to_csv(tmp_path / "pandas2.csv", index=False)
+    assert (tmp_path / "fast.csv").read_bytes() == (tmp_path / "pandas2.csv").read_bytes()
+    # a column this writer does not cover (a list, here) is written by pandas: the same file either way
+    odd = [dict(mixed[0], draws={"v": [1, 2]}), dict(mixed[1], draws={"v": 3.0})]
+    write_table_csv(odd, tmp_path / "odd.csv")
+    records_to_table(odd).to_csv(tmp_path / "odd_pandas.csv", index=False)
+    assert (tmp_path / "odd.csv").read_bytes() == (tmp_path / "odd_pandas.csv").read_bytes()
+
+
 def _assert_same(a, b, skip=()):
     keep = [i for i in a.index if i not in skip]
     a, b = a.loc[keep], b.loc[keep]

@@ -182,6 +182,14 @@ class StudyResult:
 def records_to_table(records) -> "Any":
     import pandas as pd
 
+    df = pd.DataFrame(_table_rows(records))
+    if len(df):
+        df = df.sort_values("run").reset_index(drop=True)
+    return df
+
+
+def _table_rows(records) -> list[dict]:
+    """One dict per record: the per-run table's row (``records_to_table``, ``write_table_csv``)."""
     rows = []
     metric_names = {k for r in records for k in r["metrics"]}
     draw_names = {k for r in records for k in r["draws"]}
@@ -196,10 +204,61 @@ def records_to_table(records) -> "Any":
             row[f"metric:{k}" if k in clash else k] = np.nan if v is None else v
         row.update(r["draws"])
         rows.append(row)
-    df = pd.DataFrame(rows)
-    if len(df):
-        df = df.sort_values("run").reset_index(drop=True)
-    return df
+    return rows
+
+
+def _csv_column(vals: list) -> list[str] | None:
+    """A table column's cells as ``records_to_table(...).to_csv(index=False)`` writes them (pandas' type
+    inference of a column built from Python values, then its CSV formatting; missing = None), or None for a mix
+    this does not cover (the caller then writes the table with pandas):
+    bool only -> True/False (with a missing cell: the column is object, missing empty); int only -> decimal;
+    int and float (missing: NaN) -> float64, each value as numpy's shortest repr (Python's repr), NaN empty;
+    str (missing empty) -> the text."""
+    kinds = set()
+    for v in vals:
+        if v is None:
+            kinds.add("none")
+        elif isinstance(v, (bool, np.bool_)):
+            kinds.add("bool")
+        elif isinstance(v, (int, np.integer)):
+            kinds.add("int")
+        elif isinstance(v, (float, np.floating)):
+            kinds.add("nan" if v != v else "float")
+        elif isinstance(v, str):
+            kinds.add("str")
+        else:
+            return None
+    present = kinds - {"none", "nan"}
+    if present <= {"int", "float"}:
+        if kinds == {"int"}:
+            if not all(-2**63 <= int(v) < 2**63 for v in vals):
+                return None                      # beyond int64: pandas keeps another dtype
+            return [str(int(v)) for v in vals]
+        return ["" if v is None or v != v else repr(float(v)) for v in vals]
+    if present == {"bool"}:
+        return ["" if v is None or v != v else str(bool(v)) for v in vals]
+    if present == {"str"}:
+        return [v if isinstance(v, str) else "" for v in vals]
+    return None
+
+
+def write_table_csv(records, path) -> None:
+    """The per-run table as CSV (the file ``records_to_table(records).to_csv(path, index=False)`` writes, to
+    the byte: tests/test_montecarlo.py), without pandas (its import and writer are ~0.4 s of the study's last,
+    single-core, second); a column of mixed types this does not reproduce falls back to pandas."""
+    import csv
+
+    rows = _table_rows(records)
+    names = list(dict.fromkeys(k for r in rows for k in r))      # pandas' columns: in order of first appearance
+    rows.sort(key=lambda r: r["run"])
+    cols = [_csv_column([r.get(k) for r in rows]) for k in names]
+    if not rows or any(c is None for c in cols):
+        records_to_table(records).to_csv(path, index=False)
+        return
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(names)
+        w.writerows(zip(*cols))
 
 
 def compute_stats(records, meta: dict, success: Callable[[dict], bool] | None = None,
@@ -503,13 +562,12 @@ class Study:
         recs = tuple(store.read_records())
         st = compute_stats(recs, meta, self.success, self.confidence)
         write_json_atomic(self.out_dir / "stats.json", st)
-        table = records_to_table(recs)
         tmp = self.out_dir / "runs.csv.tmp"
-        table.to_csv(tmp, index=False)
+        write_table_csv(recs, tmp)
         os.replace(tmp, self.out_dir / "runs.csv")
         try:
             import pyarrow  # noqa: F401
-            table.to_parquet(self.out_dir / "runs.parquet", index=False)
+            records_to_table(recs).to_parquet(self.out_dir / "runs.parquet", index=False)
         except ImportError:
             pass
         except Exception:  # noqa: BLE001 - mixed-type columns: the CSV is the table of record

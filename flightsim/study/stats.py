@@ -21,12 +21,12 @@ PERCENTILES = (1, 5, 50, 95, 99)
 
 
 def preload() -> None:
-    """Import what the study's statistics and tables need (pandas, about 0.2 s; scipy.special, 0.05 s once
-    scipy.linalg is loaded), so that a study can do it while its workers fly instead of after the last run
-    (``flightsim.study.Study``). The beta quantiles and binomial CDF below are scipy.special's functions, the same
-    ones scipy.stats' ``beta.ppf`` and ``binom.cdf`` evaluate (equal to the last bit: tests/test_study_stats.py),
-    without scipy.stats' import (about 0.8 s, most of it building its distributions' docstrings)."""
-    import pandas  # noqa: F401
+    """Import what the study's statistics need (scipy.special: 0.05 s once scipy.linalg is loaded), so that a
+    study can do it while its workers fly instead of after the last run (``flightsim.study.Study``). The beta
+    quantiles and the binomial CDF below are scipy.special's ``betaincinv`` and ``bdtr``: the same numbers as
+    scipy.stats' ``beta.ppf`` and ``binom.cdf`` (to the last bit: tests/test_montecarlo.py) without importing
+    scipy.stats (0.8 s, most of it building its distributions' docstrings). The per-run table is written without
+    pandas (``engine.write_table_csv``)."""
     from scipy import special  # noqa: F401
 
 
