@@ -168,6 +168,10 @@ class Distribution:
     def sample(self, rng: np.random.Generator):
         n = self.size
         p = self.params
+        if n is None and self.kind == "normal":      # the scalar cases in Python floats: the same draw and value
+            return p["mean"] + p["std"] * rng.standard_normal()
+        if n is None and self.kind == "uniform":
+            return rng.uniform(p["low"], p["high"])
         shape = () if n is None else (n,)
         if self.kind == "constant":
             x = p["value"]
@@ -815,16 +819,17 @@ class DispersionSpec:
         if out is None:
             out = np.zeros((len(draws), tg.size, 3))
         path = self.nominal_path
+        # path length travelled along the nominal path, at its airspeed (floored at 1 m/s on the pad): one series
+        # for the batch, each run's gust measured from its onset on it
+        V = np.maximum(np.interp(tg, path["t"], path["airspeed"]), 1.0)
+        s0 = np.concatenate([[0.0], np.cumsum(0.5 * (V[1:] + V[:-1]) * np.diff(tg))])
         for j, d in enumerate(draws):
             p = "wind.discrete_gust."
             if not bool(d[p + "occurs"]):
                 continue
             t0 = float(d[p + "onset"])
             H = float(d[p + "gradient_distance"])
-            # path length travelled since the onset, at the nominal airspeed (floored at 1 m/s on the pad)
-            V = np.maximum(np.interp(tg, path["t"], path["airspeed"]), 1.0)
-            s = np.concatenate([[0.0], np.cumsum(0.5 * (V[1:] + V[:-1]) * np.diff(tg))])
-            s = s - np.interp(t0, tg, s)
+            s = s0 - np.interp(t0, tg, s0)
             shape = np.where((s >= 0) & (s <= 2 * H), 0.5 * (1 - np.cos(np.pi * s / H)), 0.0)
             A = float(d[p + "amplitude"])
             az = float(d[p + "azimuth"])

@@ -232,7 +232,10 @@ class PlatformIMU:
         """Draw the next block of per-frame noise (``_BLOCK`` frames x 6 per run, each run from its own
         generator) when the current one is used up."""
         if self._j >= _BLOCK:
-            self._blk = np.stack([g.standard_normal((_BLOCK, 6)) for g in self.rngs])
+            blk = np.empty((self.n, _BLOCK, 6))
+            for j, g in enumerate(self.rngs):     # drawn into the block's rows: the same numbers, no stacking
+                g.standard_normal(out=blk[j])
+            self._blk = blk
             self._j = 0
 
     def compiled_form(self) -> tuple:
