@@ -121,12 +121,17 @@ Y_LIGHT = tuple(nm for nm in Y_NAMES if nm not in ("thrust_N", "Fa_x_N", "Fa_y_N
                                                    "Ma_z_Nm", "g_down_m_s2", "f_x_m_s2", "f_y_m_s2", "f_z_m_s2"))
 Y_LIGHT_MASK = np.array([nm in Y_LIGHT for nm in Y_NAMES])
 # groups of light channels behind transcendental functions that a light evaluation can skip (want_y = 2 plus the
-# bits of the groups not wanted; ``light_want``): latitude and longitude (two atan2), the angles of attack and
-# sideslip (atan2, asin; the total angle of attack is not in a group), the Euler angles (two atan2, an asin)
-Y_SKIP_GEO, Y_SKIP_AIR, Y_SKIP_EULER = 4, 8, 16
-Y_GROUP = np.array([{"lat_rad": Y_SKIP_GEO, "lon_rad": Y_SKIP_GEO, "alpha_rad": Y_SKIP_AIR, "beta_rad": Y_SKIP_AIR,
-                     "psi_rad": Y_SKIP_EULER, "theta_rad": Y_SKIP_EULER, "phi_rad": Y_SKIP_EULER}.get(nm, 0)
-                    for nm in Y_NAMES], np.int64)
+# bits of the groups not wanted; ``light_want``): latitude and longitude (two atan2), the angle of attack (atan2),
+# the sideslip (asin; apart from the angle of attack because the Monte Carlo records the sideslip only; the total
+# angle of attack is not in a group), the Euler angles (two atan2, an asin)
+Y_SKIP_GEO, Y_SKIP_ALPHA, Y_SKIP_EULER, Y_SKIP_BETA = 4, 8, 16, 32
+Y_SKIP_BITS = (Y_SKIP_GEO, Y_SKIP_ALPHA, Y_SKIP_EULER, Y_SKIP_BETA)
+Y_GROUP = np.array([{"lat_rad": Y_SKIP_GEO, "lon_rad": Y_SKIP_GEO, "alpha_rad": Y_SKIP_ALPHA,
+                     "beta_rad": Y_SKIP_BETA, "psi_rad": Y_SKIP_EULER, "theta_rad": Y_SKIP_EULER,
+                     "phi_rad": Y_SKIP_EULER}.get(nm, 0) for nm in Y_NAMES], np.int64)
+# a light want_y plus this bit: after the light channels the derivative goes on to dx (the force-source channels
+# are not written): the frame start's output evaluation that the next step's first RK4 stage reuses (``frame_cache``)
+Y_THEN_DX = 64
 
 
 def light_want(ycols) -> int:
@@ -137,7 +142,7 @@ def light_want(ycols) -> int:
     if not bool(np.all(Y_LIGHT_MASK[ycols])):
         return 1
     want = 2
-    for b in (Y_SKIP_GEO, Y_SKIP_AIR, Y_SKIP_EULER):
+    for b in Y_SKIP_BITS:
         if not bool(np.any(Y_GROUP[ycols] == b)):
             want += b
     return want
@@ -503,7 +508,8 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     does not depend on it; -1: none).
     want_y: 0 / False no outputs, 1 / True every output channel into y, 2 only the channels of ``Y_LIGHT``
     (returns after writing them: dx is then not computed; the other rows of y are left as they were); 2 plus
-    bits ``Y_SKIP_*``: those of ``Y_LIGHT`` outside the groups of the bits (``Y_GROUP``, ``light_want``).
+    bits ``Y_SKIP_*``: those of ``Y_LIGHT`` outside the groups of the bits (``Y_GROUP``, ``light_want``); a light
+    want_y plus ``Y_THEN_DX``: its channels, then dx (the force-source channels not written).
     """
     mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n = vt
     atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p = et
@@ -559,15 +565,16 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     if ia > na - 2:
         ia = na - 2
     fr = u - ia
-    T_K = atm_tab[0, ia] + fr * (atm_tab[0, ia + 1] - atm_tab[0, ia])
-    a_s = atm_tab[1, ia] + fr * (atm_tab[1, ia + 1] - atm_tab[1, ia])
+    # atm_tab (N, 6): a node's six values in one row, so the two nodes read here are in one or two cache lines
+    T_K = atm_tab[ia, 0] + fr * (atm_tab[ia + 1, 0] - atm_tab[ia, 0])
+    a_s = atm_tab[ia, 1] + fr * (atm_tab[ia + 1, 1] - atm_tab[ia, 1])
     if above:
         p_a = 0.0              # the thesis' convention: no air above the model top
         rho = 0.0
     else:
-        # log-linear: p = p_i exp(fr (ln p_i+1 - ln p_i)); rows 2-5 hold p_i, its log step, rho_i, its log step
-        p_a = atm_tab[2, ia] * _exp_small(fr * atm_tab[3, ia])
-        rho = atm_tab[4, ia] * _exp_small(fr * atm_tab[5, ia])
+        # log-linear: p = p_i exp(fr (ln p_i+1 - ln p_i)); columns 2-5 hold p_i, its log step, rho_i, its log step
+        p_a = atm_tab[ia, 2] * _exp_small(fr * atm_tab[ia, 3])
+        rho = atm_tab[ia, 4] * _exp_small(fr * atm_tab[ia, 5])
 
     # wind (NED, Earth-relative; piecewise linear in altitude, held below the first point, zero above the top)
     wN = 0.0
@@ -640,8 +647,9 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         y[5] = dx_ * evx + dy_ * evy + dz_ * evz
         y[6] = mach
         y[7] = qbar
-        if (wmask & Y_SKIP_AIR) == 0:
+        if (wmask & Y_SKIP_ALPHA) == 0:
             y[8] = math.atan2(wb, ub)
+        if (wmask & Y_SKIP_BETA) == 0:
             y[9] = math.asin(vb / V) if V > 0.0 else 0.0
         y[10] = alpha_t if V > 0.0 else 0.0
         y[11] = V
@@ -677,7 +685,7 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         y[37] = wN
         y[38] = wE
         y[39] = wD
-        if wmask >= 2:
+        if wmask >= 2 and (wmask & Y_THEN_DX) == 0:
             return status
 
     # 4.-6. force and moment sources: each returns its body-frame force [N] and its moment about the centre of
@@ -762,8 +770,8 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     dx[iS + 4] = wy
     dx[iS + 5] = wz
 
-    if want_y:
-        # the channels of the force sources (the others above)
+    if want_y and int(want_y) < 2:
+        # the channels of the force sources (the others above), with want_y 1 only
         y[19] = thrust_tot
         y[20] = FAx
         y[21] = FAy
@@ -895,15 +903,16 @@ def advance_one(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
     return _advance_inl(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s,
                         (mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s,
                          ae_n), (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p), nE, nG,
-                        (act_i, act_f, act_t, act_g), sc)
+                        (act_i, act_f, act_t, act_g), sc, sc[0:0])
 
 
-def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, eb, nE, nG, sq, sc):
+def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, eb, nE, nG, sq, sc, fc):
     """``advance_one`` with the vehicle arrays vb = (mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach,
     ae_alpha, ae_tab, ae_cd, ae_s, ae_n), the environment arrays eb = (atm_s, atm_tab, w_alt, w_ne, w_n, gust,
     gust_s, earth_p) and the sequence arrays sq = (act_i, act_f, act_t, act_g) as tuples: 18 arguments, so that a
     call is not a star-args call and numba can inline it (``_advance_inl``: a call passed the structures of ~40
-    array arguments on the stack, for every run in every frame)."""
+    array arguments on the stack, for every run in every frame). fc: the frame start's derivatives
+    (``frame_cache``; no rows: none), the first stage of a step that is provably the same evaluation uses them."""
     mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n = vb
     atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p = eb
     act_i, act_f, act_t, act_g = sq
@@ -920,6 +929,7 @@ def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, 
     dxs = sc[7]
     hint = sc[8]                # table brackets of the previous derivative (deriv_cs)
     iP = 13
+    iS = 13 + nE + 2 * ea_i.shape[0]     # the rows after the state the derivative reads (the frame integrals)
     nA = act_i.shape[0]
     # per-trajectory views made once per call, not once per step
     uc = ucmd[i]
@@ -999,7 +1009,10 @@ def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, 
             if n_cond > 0:
                 for j in range(nx):
                     xs[j] = xi[j]
-            code = _rk4_inl(tc0, h1, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint)
+            # the first stage's derivative: the frame start's output evaluation if it is the same (time, state
+            # and discrete state; outputs_of_sc), else evaluated
+            kc = fc[i] if fc.shape[0] > 0 and _cache_holds(fc[i], tc0, xi, di, iS) else xt[0:0]
+            code = _rk4_inl(tc0, h1, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint, kc)
             if code == 4:
                 _stop(di, ST_TABLE, k, i, ev, ev_n, tc0)
                 break
@@ -1026,7 +1039,7 @@ def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, 
                                 sm = 0.5 * (lo + hi)
                             for j in range(nx):
                                 xt[j] = xs[j]
-                            _rk4(tc0, sm, xt, k1, k2, dxs, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint)
+                            _rk4(tc0, sm, xt, k1, k2, dxs, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint, xs[0:0])
                             gm = _cond_value(tc0 + sm, xt, di, uc, pmi, vt, et, nE, nG, work, yv, dxs, hint, act_i[a, 3],
                                              act_f[a, 1])
                             if gm >= 0.0:
@@ -1049,7 +1062,7 @@ def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, 
                     for j in range(nx):
                         xi[j] = xs[j]
                     if s_hit > 0.0:
-                        _rk4(tc0, s_hit, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint)
+                        _rk4(tc0, s_hit, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint, xs[0:0])
                     act_t[i, a_hit] = tc0 + s_hit + act_f[a_hit, 0]
                     _event(ev, ev_n, i, k, EV_CONDITION, a_hit, tc0 + s_hit)
                     n_cond -= 1
@@ -1107,21 +1120,21 @@ def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, 
                 break
         if stop_s[1] > -1e30:
             r = math.sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2])
-            # cheap spherical bound first; exact geodetic height only near the ground
-            if r - earth_p[1] < stop_s[1] + 30000.0:
+            # cheap spherical bound and descent first; exact geodetic height only descending near the ground
+            vr = (xi[0] * xi[3] + xi[1] * xi[4] + xi[2] * xi[5])
+            if r - earth_p[1] < stop_s[1] + 30000.0 and vr < 0.0:
                 th = earth_p[4] * kn * dt + earth_p[5]
                 ex = math.cos(th) * xi[0] + math.sin(th) * xi[1]
                 ey = -math.sin(th) * xi[0] + math.cos(th) * xi[1]
                 hh = geodetic_from_ecef_s(ex, ey, xi[2], earth_p[1], earth_p[2])[4]
-                vr = (xi[0] * xi[3] + xi[1] * xi[4] + xi[2] * xi[5])
-                if hh < stop_s[1] and vr < 0.0:
+                if hh < stop_s[1]:
                     _stop(di, ST_GROUND, kn, i, ev, ev_n, kn * dt)
                     break
     return taken
 
 
 @njit(**KJIT)
-def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint):
+def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint, kc):
     """One classical RK4 step of length h in place; returns 4 (table out of range), -1 (clamped) or 0.
 
     The four stages run in one loop around a single (inlined) derivative call: k1 holds the stage derivative, k2
@@ -1129,7 +1142,8 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint):
     The actuator deflections are not RK4 states: their commands uc are held over the step, so each stage state
     and the step's end get their exact values (``actuator_exact``) at the stage time: evaluated once at t + h/2
     (stages 1 and 2) and once at t + h (stage 3 and the end of the step). yd: a scratch row (>= the state's
-    length; no output is written here).
+    length; no output is written here). kc: a row of ``frame_cache`` holding the first stage's derivative (the
+    caller has checked that it is this evaluation: ``_cache_holds``), or empty (evaluate it).
     """
     ea_i, ea_f = vt[5], vt[6]
     earth_p = et[7]
@@ -1165,7 +1179,12 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint):
             ts = t + hh
             cth = c1
             sth = s1
-        a = deriv_cs(ts, cth, sth, xt, k1, di, uc, pmi, vt, et, nE, nG, work, False, yd, hint)
+        if st == 0 and kc.shape[0] > 0:
+            for j in range(nx):
+                k1[j] = kc[FC_DX + j]
+            a = int(kc[1])
+        else:
+            a = deriv_cs(ts, cth, sth, xt, k1, di, uc, pmi, vt, et, nE, nG, work, False, yd, hint)
         if a == 4:
             table_out = True
         elif a == -1:
@@ -1313,6 +1332,64 @@ def _jettison(xi, di, e, mp_bp, mp_rows, mp_n, nE, nG, el_i, acc, pmi):
         di[1] = el_i[e, 1]
 
 
+# ----------------------------------------------------------------------------- the frame start's derivative
+# The compiled executive evaluates the output channels of each run at the start of every frame (outputs_of_sc),
+# then, after the flight software, the next step's first RK4 stage evaluates the derivative at the same time and,
+# unless an event came between (a cutoff, a sequence action, a jettison), the same state: the output evaluation
+# goes on to dx (Y_THEN_DX) and keeps it in a row per run, and that stage uses it when the time, the state rows
+# the derivative reads and its discrete state are bit for bit those of the evaluation (compared, not assumed:
+# the commands, the frame integrals and the status are the only things the frame changes that it does not read,
+# and the bracket hints never change a result). Row layout: t (NaN: empty), status, dx (nx), x (nx), disc.
+FC_DX = 2
+
+
+@njit(**JIT)
+def frame_cache(x, disc, on):
+    """The frame start's derivatives of the runs of x (N, nx), disc (N, nd): every row empty; no rows if not on
+    (the parallel drivers, which do not use it)."""
+    fc = np.empty((x.shape[0] if on else 0, FC_DX + 2 * x.shape[1] + disc.shape[1]))
+    fc[:, 0] = math.nan
+    return fc
+
+
+@njit(inline="always", **KJIT)
+def _same_bits(a, b):
+    """a and b the same float64 (signed zeros told apart; NaN never the same: no reuse)."""
+    return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
+@njit(inline="always", **KJIT)
+def _cache_store(fr, t, status, xi, di):
+    """Row fr of ``frame_cache``: the derivative's time t, status and inputs xi, di (its dx already in place)."""
+    nx = xi.shape[0]
+    fr[0] = t
+    fr[1] = status
+    for j in range(nx):
+        fr[FC_DX + nx + j] = xi[j]
+    for j in range(di.shape[0]):
+        fr[FC_DX + 2 * nx + j] = di[j]
+
+
+@njit(inline="always", **KJIT)
+def _cache_holds(fr, t, xi, di, iS):
+    """Row fr of ``frame_cache`` is the derivative at time t of state xi, discrete state di: the same time, state
+    rows 0..iS-1 (``deriv_cs`` reads no other) and aero configuration, group and element flags (disc[1], disc[3:];
+    it reads neither the status nor the clamp count)."""
+    if not _same_bits(fr[0], t):
+        return False
+    nx = xi.shape[0]
+    for j in range(iS):
+        if not _same_bits(fr[FC_DX + nx + j], xi[j]):
+            return False
+    b = FC_DX + 2 * nx
+    if fr[b + 1] != di[1]:
+        return False
+    for j in range(3, di.shape[0]):
+        if fr[b + j] != di[j]:
+            return False
+    return True
+
+
 # ----------------------------------------------------------------------------- batch drivers
 @njit(**JIT)
 def _scratch(x, ae_mach):
@@ -1329,25 +1406,26 @@ def advance_serial(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop
                    mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                    atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g):
     sc = _scratch(x, ae_mach)
-    advance_serial_sc(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, sc, mp_bp, mp_rows, mp_n, el_i,
-                      eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne,
-                      w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g)
+    advance_serial_sc(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, sc, frame_cache(x, disc, False),
+                      mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
+                      atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g)
 
 
 @njit(**KJIT)
-def advance_serial_sc(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, sc,
+def advance_serial_sc(idx, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, sc, fc,
                       mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                       atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG, act_i, act_f, act_t, act_g):
     """``advance_serial`` with the caller's scratch sc (``_scratch``; its hint row may hold any brackets), compiled
     without numba's reference-counting runtime: a driver compiled with it counts references to every one of its
     ~40 array arguments around each run's ``advance_one`` call (perf, eleventh session: 3-4 % of a Monte Carlo
     worker's CPU in the compiled executive, which calls this every frame). The per-run advance is inlined
-    (``_advance_inl``), its array tuples built once per call."""
+    (``_advance_inl``), its array tuples built once per call. fc: the frame start's derivatives (``frame_cache``,
+    filled by ``outputs_of_sc``; no rows: none)."""
     vb = (mp_bp, mp_rows, mp_n, el_i, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
     eb = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p)
     sq = (act_i, act_f, act_t, act_g)
     for jj in range(idx.shape[0]):
-        _advance_inl(idx[jj], nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, eb, nE, nG, sq, sc)
+        _advance_inl(idx[jj], nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, eb, nE, nG, sq, sc, fc)
 
 
 @njit(parallel=True, cache=True, nogil=True)
@@ -1378,14 +1456,14 @@ def _outputs_run(i, k, dt, x, disc, ucmd, pm, y, vt, eb, nE, nG, dx, work, hint,
     """``_outputs_one`` with the vehicle tuple vt of ``deriv_cs`` and the batch's environment arrays eb = (atm_s,
     atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p): 16 arguments, so that numba can inline it
     (``_outputs_run_inl``; the compiled executive's driver ``outputs_of_sc`` calls it for every run in every
-    frame)."""
+    frame). Returns the derivative's status."""
     atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p = eb
     t = k * dt
     th = earth_p[4] * t + earth_p[5]
     cth = math.cos(th)
     sth = math.sin(th)
     et = (atm_s, atm_tab, w_alt[i], w_ne[i], w_n[i:i + 1], gust[i], gust_s, earth_p)
-    deriv_cs(t, cth, sth, x[i], dx, disc[i], ucmd[i], pm[i], vt, et, nE, nG, work, want, y[i], hint)
+    return deriv_cs(t, cth, sth, x[i], dx, disc[i], ucmd[i], pm[i], vt, et, nE, nG, work, want, y[i], hint)
 
 
 _outputs_run_inl = njit(inline="always", **KJIT)(_outputs_run)
@@ -1422,22 +1500,34 @@ def outputs_of(idx, k, dt, x, disc, ucmd, pm, y, light,
     ``Y_LIGHT`` (the others left as they were: the caller records none of them), or an integer >= 2: that want_y
     of ``deriv_cs`` (``light_want``)."""
     sc = _scratch(x, ae_mach)
-    outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, sc, mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach,
-                  ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG)
+    outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, sc, frame_cache(x, disc, False), mp_bp, mp_rows, mp_n,
+                  eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n, atm_s, atm_tab, w_alt, w_ne, w_n,
+                  gust, gust_s, earth_p, nE, nG)
 
 
 @njit(**KJIT)
-def outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, sc,
+def outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, sc, fc,
                   mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n,
                   atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p, nE, nG):
     """``outputs_of`` with the caller's scratch sc (``_scratch``), without reference counting
-    (``advance_serial_sc``)."""
+    (``advance_serial_sc``); fc: ``frame_cache`` (no rows: none), each run's row := this evaluation, which then
+    goes on to the derivative (``Y_THEN_DX``) for the next step's first stage."""
     want = light if light > 1 else (2 if light else 1)
+    on = fc.shape[0] > 0
+    if on and want >= 2:
+        want += Y_THEN_DX
     dx, work, hint = sc[0], sc[3], sc[8]
     vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
     eb = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p)
+    nx = x.shape[1]
     for jj in range(idx.shape[0]):
-        _outputs_run_inl(idx[jj], k, dt, x, disc, ucmd, pm, y, vt, eb, nE, nG, dx, work, hint, want)
+        i = idx[jj]
+        st = _outputs_run_inl(i, k, dt, x, disc, ucmd, pm, y, vt, eb, nE, nG, dx, work, hint, want)
+        if on:
+            fr = fc[i]
+            for j in range(nx):
+                fr[FC_DX + j] = dx[j]
+            _cache_store(fr, k * dt, st, x[i], disc[i])
 
 
 @njit(parallel=True, cache=True, nogil=True)

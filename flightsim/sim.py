@@ -303,9 +303,11 @@ def _pack_atmosphere(atm):
     n = T.size
     p = np.maximum(np.asarray(tab.p, float), 1e-300)
     rho = np.maximum(np.asarray(tab.rho, float), 1e-300)
-    # rows: T, a, and for the kernel's log-linear interpolation p_i, ln p_i+1 - ln p_i, rho_i, ln rho_i+1 - ln rho_i
-    # (last node: step 0)
-    atm_tab = np.ascontiguousarray(np.vstack([T, np.asarray(tab.a, float), p, _log_steps(p), rho, _log_steps(rho)]))
+    # (n, 6), a row per node: T, a, and for the kernel's log-linear interpolation p_i, ln p_i+1 - ln p_i, rho_i,
+    # ln rho_i+1 - ln rho_i (last node: step 0); a node's values in one row, so that the derivative's reads of two
+    # adjacent nodes touch one or two cache lines (a table of rows per quantity: six)
+    atm_tab = np.ascontiguousarray(np.column_stack([T, np.asarray(tab.a, float), p, _log_steps(p), rho,
+                                                    _log_steps(rho)]))
     inv_r0 = 0.0 if not np.isfinite(tab.r0_m) else 1.0 / tab.r0_m
     x_top = tab.h_top_m * 1.0 / (1.0 + tab.h_top_m * inv_r0)
     atm_s = np.array([tab.h0_m, tab.dh_m, x_top, float(n), inv_r0])

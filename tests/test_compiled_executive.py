@@ -189,7 +189,8 @@ def test_fewer_runs_fly_in_the_first_rows_of_a_bigger_spare(nominal):
 def test_light_outputs_are_the_full_outputs_columns():
     """The derivative with want_y = 2 (flightsim.kernel's outputs_of with light=True) writes exactly the Y_LIGHT
     channels, bit for bit those of the full evaluation (want_y = 1), and leaves the other rows as they were; the
-    force-source channels are not in Y_LIGHT. State: NESC case 3 (a tumbling brick in the air) after 5 s."""
+    force-source channels are not in Y_LIGHT; plus Y_THEN_DX it also gives the derivative, bit for bit. State: NESC
+    case 3 (a tumbling brick in the air) after 5 s."""
     from flightsim import kernel as K
     from flightsim.deltas import run_parameters
     from flightsim.sim import _pack_atmosphere, _pack_vehicle, _pack_winds
@@ -203,10 +204,12 @@ def test_light_outputs_are_the_full_outputs_columns():
     w_alt, w_ne, w_n = _pack_winds([None], 1)
     pm = run_parameters(s.sim.vehicle, 1)[0]
     out = {}
-    skip_all = 2 + K.Y_SKIP_GEO + K.Y_SKIP_AIR + K.Y_SKIP_EULER
-    for want in (1, 2, skip_all):
+    skip_all = 2 + sum(K.Y_SKIP_BITS)
+    dxs = {}
+    for want in (0, 1, 2, skip_all, 2 + K.Y_THEN_DX, skip_all + K.Y_THEN_DX):
         y = np.full(K.NY, -7.0)
-        K.deriv(5.0, res.final_x[0].copy(), np.empty(s.sim.nx), np.array([0, 0, 0, 1], np.int64), np.zeros((1, 2)),
+        dxs[want] = dx = np.full(s.sim.nx, -7.0)
+        K.deriv(5.0, res.final_x[0].copy(), dx, np.array([0, 0, 0, 1], np.int64), np.zeros((1, 2)),
                 pm, veh["mp_bp"], veh["mp_rows"], veh["mp_n"], veh["eg_i"], veh["eg_f"], veh["ea_i"], veh["ea_f"],
                 veh["ae_mach"], veh["ae_alpha"], veh["ae_tab"], veh["ae_cd"], veh["ae_s"], veh["ae_n"], atm_s, atm_tab,
                 w_alt[0], w_ne[0], w_n[0:1], np.zeros((1, 3)), np.array([0, 1.0, 0]), s.sim.earth.params, 1, 0,
@@ -215,28 +218,35 @@ def test_light_outputs_are_the_full_outputs_columns():
     m = K.Y_LIGHT_MASK
     assert out[1][m].tolist() == out[2][m].tolist() and out[1][7] > 0.0       # flying in the air: qbar > 0
     assert np.all(out[2][~m] == -7.0) and np.all(out[1][~m] != -7.0)
-    # the light evaluation without its three skippable groups (latitude/longitude, alpha/beta, Euler angles):
+    # the light evaluation without its four skippable groups (latitude/longitude, alpha, beta, Euler angles):
     # the other light channels bit for bit, the skipped ones left as they were
     g = K.Y_GROUP != 0
     assert sorted(np.array(K.Y_NAMES)[g]) == ["alpha_rad", "beta_rad", "lat_rad", "lon_rad", "phi_rad", "psi_rad",
                                               "theta_rad"]
     assert out[skip_all][m & ~g].tolist() == out[1][m & ~g].tolist()
     assert np.all(out[skip_all][g | ~m] == -7.0) and np.all(out[1][g] != -7.0)
+    # a light want_y plus Y_THEN_DX (the frame start's evaluation that the next RK4 step reuses): the light
+    # channels as without it, no force-source channel, and dx bit for bit that of the evaluation without outputs
+    assert np.array_equal(out[2 + K.Y_THEN_DX], out[2]) and np.array_equal(out[skip_all + K.Y_THEN_DX], out[skip_all])
+    for want in (1, 2 + K.Y_THEN_DX, skip_all + K.Y_THEN_DX):
+        assert dxs[want].tobytes() == dxs[0].tobytes(), want
+    assert np.all(dxs[2][:13] == -7.0)                # the light evaluation alone computes no derivative
 
 
 def test_light_want_skips_only_the_groups_nothing_recorded_needs():
     """flightsim.kernel.light_want: every channel (1) when a recorded channel needs a force source; else the
     light evaluation (2) plus the bit of each skippable group with no recorded channel (the Monte Carlo's record:
-    the geodetic and Euler groups; it records the sideslip for its after-PEG metric, so not the air-angle group)."""
+    the geodetic, angle-of-attack and Euler groups; it records the sideslip for its after-PEG metric)."""
     from flightsim import kernel as K
     from runs.wiring.mc_ascent import METRIC_OUTPUTS
     cols = lambda *names: [K.YI[n] for n in names]
     assert K.light_want(cols("alt_m", "thrust_N")) == 1
-    assert K.light_want(cols(*METRIC_OUTPUTS)) == 2 + K.Y_SKIP_GEO + K.Y_SKIP_EULER
-    assert K.light_want(cols("alt_m", "lat_rad")) == 2 + K.Y_SKIP_AIR + K.Y_SKIP_EULER
-    assert K.light_want(cols("beta_rad", "theta_rad")) == 2 + K.Y_SKIP_GEO
-    assert K.light_want(cols("lon_rad", "alpha_rad", "phi_rad")) == 2
-    assert K.light_want([]) == 2 + K.Y_SKIP_GEO + K.Y_SKIP_AIR + K.Y_SKIP_EULER
+    assert K.light_want(cols(*METRIC_OUTPUTS)) == 2 + K.Y_SKIP_GEO + K.Y_SKIP_ALPHA + K.Y_SKIP_EULER
+    assert K.light_want(cols("alt_m", "lat_rad")) == 2 + K.Y_SKIP_ALPHA + K.Y_SKIP_BETA + K.Y_SKIP_EULER
+    assert K.light_want(cols("beta_rad", "theta_rad")) == 2 + K.Y_SKIP_GEO + K.Y_SKIP_ALPHA
+    assert K.light_want(cols("alpha_rad", "theta_rad")) == 2 + K.Y_SKIP_GEO + K.Y_SKIP_BETA
+    assert K.light_want(cols("lon_rad", "alpha_rad", "beta_rad", "phi_rad")) == 2
+    assert K.light_want([]) == 2 + K.Y_SKIP_GEO + K.Y_SKIP_ALPHA + K.Y_SKIP_EULER + K.Y_SKIP_BETA
 
 
 

@@ -33,14 +33,14 @@ def test_packed_atmosphere_rows_reproduce_the_log_table():
     atm = US76()
     atm_s, tab = _pack_atmosphere(atm)
     t = atm.table()
-    assert tab.shape[0] == 6
-    assert np.array_equal(tab[0], t.T) and np.array_equal(tab[1], t.a)
-    assert np.array_equal(tab[2], t.p) and np.array_equal(tab[4], t.rho)
+    assert tab.shape == (t.T.size, 6) and tab.flags.c_contiguous      # a row per node
+    assert np.array_equal(tab[:, 0], t.T) and np.array_equal(tab[:, 1], t.a)
+    assert np.array_equal(tab[:, 2], t.p) and np.array_equal(tab[:, 4], t.rho)
     lp = np.log(t.p)
-    assert np.allclose(tab[3, :-1], np.diff(lp), rtol=0, atol=1e-15) and tab[3, -1] == 0.0
+    assert np.allclose(tab[:-1, 3], np.diff(lp), rtol=0, atol=1e-15) and tab[-1, 3] == 0.0
     # the kernel's p_i exp(fr dlp) equals exp(ln p_i + fr dlp) of log-linear interpolation
     i, fr = 4000, 0.37
-    p_kernel = tab[2, i] * K._exp_small.py_func(fr * tab[3, i])
+    p_kernel = tab[i, 2] * K._exp_small.py_func(fr * tab[i, 3])
     assert p_kernel == pytest.approx(math.exp(lp[i] + fr * (lp[i + 1] - lp[i])), rel=1e-15)
 
 

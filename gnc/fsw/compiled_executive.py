@@ -107,6 +107,10 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
     # one scratch for the kernel's drivers, for every frame of this call (its table-bracket hints carry over:
     # any value is valid, ``flightsim.kernel._find_from``)
     k_sc = K._scratch(x, karg[8])
+    # the frame start's derivatives (the output evaluation's, reused by the next step's first RK4 stage when it is
+    # the same evaluation: ``flightsim.kernel.frame_cache``), for the serial advance only (the parallel drivers do
+    # not use it; the parallel outputs come only with the parallel advance)
+    f_c = K.frame_cache(x, disc, not use_par)
     while True:
         if stage == 0 or stage == 2:         # 2: the first frame, at t0 (no advance before it)
             if noisy and est[E_NOISE_J] >= est[E_NOISE_B]:
@@ -123,7 +127,7 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
             if use_par:
                 K.advance_parallel(idx, nsteps, k, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, *karg)
             else:
-                K.advance_serial_sc(idx, nsteps, k, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, k_sc, *karg)
+                K.advance_serial_sc(idx, nsteps, k, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, k_sc, f_c, *karg)
             k += nsteps
             frame += 1
             for i in range(n):
@@ -136,7 +140,7 @@ def _frames(ctl, fl, est, alive, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, y, 
             if out_par:
                 K.outputs_of_parallel(idx, k, dt, x, disc, ucmd, pm, y, light, *oarg)
             else:
-                K.outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, k_sc, *oarg)
+                K.outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, k_sc, f_c, *oarg)
             # the sensors: the truth of the frame -> measurements
             for i in range(n):
                 for c in range(4):
