@@ -399,21 +399,12 @@ def src_aero(cfg, qbar, mach, V, ub, vb, wb, cross, alpha_t, cx, cy, cz, wx, wy,
 
 
 @njit(inline="always", **KJIT)
-def src_engine(a, g, x, iD, pm, eg_f, ea_f, p_a, cx, cy, cz):
-    """Thrust of actuator a (an engine, or a group's lumped engines) of running group g:
-    ``(Fx, Fy, Fz, Mx, My, Mz, T)``.
-
-    ``T = share (n Tvac thrust_mult - p_a n A_exit)`` (>= 0) [N] with the actuator's share ea_f[a, 0] of its
-    group, along ``u_B = (cos ep cos ey, sin ey, sin ep cos ey)`` with ``ep``/``ey`` the group's (cant +
-    misalignment) from the per-run parameters plus the actuator's actual deflection (state x[iD + 2a], limited
-    to +-ea_f[a, 4]), applied at its own mount point ea_f[a, 1:4] [m]: so engines of one group deflected
-    differently give a roll moment ``r x F``."""
+def engine_direction(a, g, x, iD, pm, ea_f):
+    """Unit thrust direction (body axes) of actuator a of group g: ``u_B = (cos ep cos ey, sin ey, sin ep cos ey)``
+    with ``ep``/``ey`` the group's (cant + misalignment) from the per-run parameters plus the actuator's actual
+    deflection (state x[iD + 2a], limited to +-ea_f[a, 4])."""
     gb = PM_GROUP + PM_GROUP_W * g
     lim = ea_f[a, 4]
-    T = eg_f[g, 0] * pm[0] * pm[gb] - p_a * eg_f[g, 2]
-    if T < 0.0:
-        T = 0.0
-    T = T * ea_f[a, 0]
     dp = x[iD + 2 * a]
     dy = x[iD + 2 * a + 1]
     if dp > lim:
@@ -432,9 +423,25 @@ def src_engine(a, g, x, iD, pm, eg_f, ea_f, p_a, cx, cy, cz):
     sep = pm[gb + 3] * cdp + pm[gb + 2] * sdp
     cey = pm[gb + 4] * cdy - pm[gb + 5] * sdy
     sey = pm[gb + 5] * cdy + pm[gb + 4] * sdy
-    tx = T * (cep * cey)
-    ty = T * sey
-    tz = T * (sep * cey)
+    return cep * cey, sey, sep * cey
+
+
+@njit(inline="always", **KJIT)
+def src_engine(a, g, ux, uy, uz, pm, eg_f, ea_f, p_a, cx, cy, cz):
+    """Thrust of actuator a (an engine, or a group's lumped engines) of running group g along the unit direction
+    (ux, uy, uz) (``engine_direction``): ``(Fx, Fy, Fz, Mx, My, Mz, T)``.
+
+    ``T = share (n Tvac thrust_mult - p_a n A_exit)`` (>= 0) [N] with the actuator's share ea_f[a, 0] of its
+    group, applied at its own mount point ea_f[a, 1:4] [m]: so engines of one group deflected differently give a
+    roll moment ``r x F``."""
+    gb = PM_GROUP + PM_GROUP_W * g
+    T = eg_f[g, 0] * pm[0] * pm[gb] - p_a * eg_f[g, 2]
+    if T < 0.0:
+        T = 0.0
+    T = T * ea_f[a, 0]
+    tx = T * ux
+    ty = T * uy
+    tz = T * uz
     lx = ea_f[a, 1] - cx
     ly = ea_f[a, 2] - cy
     lz = ea_f[a, 3] - cz
@@ -465,7 +472,8 @@ def deriv(t, x, dx, disc, ucmd, pm,
     sth = math.sin(th)
     vt = (mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n)
     et = (atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p)
-    st = deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y, np.full(3 + nE, -1.0))
+    st = deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y, np.full(3 + nE, -1.0),
+                  work[0:0], False)
     actuator_rates(x, dx, ucmd, ea_f, 13 + nE, ea_i.shape[0])
     return st
 
@@ -494,7 +502,7 @@ def actuator_rates(x, dx, ucmd, ea_f, iD, nA):
 
 
 @njit(inline="always", **KJIT)
-def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y, hint):
+def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y, hint, ud, ud_in):
     """deriv with the Earth-rotation angle given as (cth, sth) = (cos, sin)(earth_p[4] * t + earth_p[5]) [-].
 
     The RK4 stepper evaluates the trigonometric functions once per step and obtains the stage values by angle
@@ -510,6 +518,9 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
     (returns after writing them: dx is then not computed; the other rows of y are left as they were); 2 plus
     bits ``Y_SKIP_*``: those of ``Y_LIGHT`` outside the groups of the bits (``Y_GROUP``, ``light_want``); a light
     want_y plus ``Y_THEN_DX``: its channels, then dx (the force-source channels not written).
+    ud, ud_in: the running actuators' unit thrust directions (3 per actuator, ``engine_direction``): read from ud
+    if ud_in (the caller knows they are those of this state's deflections: the RK4 stages at t + h/2), else
+    computed and written to ud (empty: not written).
     """
     mp_bp, mp_rows, mp_n, eg_i, eg_f, ea_i, ea_f, ae_mach, ae_alpha, ae_tab, ae_cd, ae_s, ae_n = vt
     atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p = et
@@ -708,7 +719,15 @@ def deriv_cs(t, cth, sth, x, dx, disc, ucmd, pm, vt, et, nE, nG, work, want_y, y
         # a group runs while its on-flag is set: the stepper stops it exactly at depletion
         if disc[3 + g] == 0 or disc[3 + nG + eg_i[g]] == 0:
             continue
-        tx, ty, tz, mx, my, mz, T = src_engine(a, g, x, iD, pm, eg_f, ea_f, p_a, cx, cy, cz)
+        if ud_in:
+            ux, uy, uz = ud[3 * a], ud[3 * a + 1], ud[3 * a + 2]
+        else:
+            ux, uy, uz = engine_direction(a, g, x, iD, pm, ea_f)
+            if ud.shape[0] > 0:
+                ud[3 * a] = ux
+                ud[3 * a + 1] = uy
+                ud[3 * a + 2] = uz
+        tx, ty, tz, mx, my, mz, T = src_engine(a, g, ux, uy, uz, pm, eg_f, ea_f, p_a, cx, cy, cz)
         Fx += tx
         Fy += ty
         Fz += tz
@@ -845,7 +864,8 @@ def _cond_value(t, xi, di, uc, pmi, vt, et, nE, nG, work, yv, dxs, hint, kind, t
         v = math.sqrt(xi[3] * xi[3] + xi[4] * xi[4] + xi[5] * xi[5])
     else:
         th = et[7][4] * t + et[7][5]
-        deriv_cs(t, math.cos(th), math.sin(th), xi, dxs, di, uc, pmi, vt, et, nE, nG, work, True, yv, hint)
+        deriv_cs(t, math.cos(th), math.sin(th), xi, dxs, di, uc, pmi, vt, et, nE, nG, work, True, yv, hint,
+                 work[0:0], False)
         if q == 1:
             v = yv[0]
         elif q == 2:
@@ -928,6 +948,7 @@ def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, 
     yv = sc[6]
     dxs = sc[7]
     hint = sc[8]                # table brackets of the previous derivative (deriv_cs)
+    ud = sc[9]                  # thrust directions of an RK4 stage (deriv_cs)
     iP = 13
     iS = 13 + nE + 2 * ea_i.shape[0]     # the rows after the state the derivative reads (the frame integrals)
     nA = act_i.shape[0]
@@ -1012,7 +1033,7 @@ def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, 
             # the first stage's derivative: the frame start's output evaluation if it is the same (time, state
             # and discrete state; outputs_of_sc), else evaluated
             kc = fc[i] if fc.shape[0] > 0 and _cache_holds(fc[i], tc0, xi, di, iS) else xt[0:0]
-            code = _rk4_inl(tc0, h1, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint, kc)
+            code = _rk4_inl(tc0, h1, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint, kc, ud)
             if code == 4:
                 _stop(di, ST_TABLE, k, i, ev, ev_n, tc0)
                 break
@@ -1039,7 +1060,8 @@ def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, 
                                 sm = 0.5 * (lo + hi)
                             for j in range(nx):
                                 xt[j] = xs[j]
-                            _rk4(tc0, sm, xt, k1, k2, dxs, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint, xs[0:0])
+                            _rk4(tc0, sm, xt, k1, k2, dxs, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint, xs[0:0],
+                                 ud)
                             gm = _cond_value(tc0 + sm, xt, di, uc, pmi, vt, et, nE, nG, work, yv, dxs, hint, act_i[a, 3],
                                              act_f[a, 1])
                             if gm >= 0.0:
@@ -1062,7 +1084,7 @@ def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, 
                     for j in range(nx):
                         xi[j] = xs[j]
                     if s_hit > 0.0:
-                        _rk4(tc0, s_hit, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint, xs[0:0])
+                        _rk4(tc0, s_hit, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, ydummy, hint, xs[0:0], ud)
                     act_t[i, a_hit] = tc0 + s_hit + act_f[a_hit, 0]
                     _event(ev, ev_n, i, k, EV_CONDITION, a_hit, tc0 + s_hit)
                     n_cond -= 1
@@ -1134,7 +1156,7 @@ def _advance(i, nsteps, k0, dt, x, disc, ucmd, cut_t, pm, ev, ev_n, stop_s, vb, 
 
 
 @njit(**KJIT)
-def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint, kc):
+def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint, kc, ud):
     """One classical RK4 step of length h in place; returns 4 (table out of range), -1 (clamped) or 0.
 
     The four stages run in one loop around a single (inlined) derivative call: k1 holds the stage derivative, k2
@@ -1142,8 +1164,9 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint, kc):
     The actuator deflections are not RK4 states: their commands uc are held over the step, so each stage state
     and the step's end get their exact values (``actuator_exact``) at the stage time: evaluated once at t + h/2
     (stages 1 and 2) and once at t + h (stage 3 and the end of the step). yd: a scratch row (>= the state's
-    length; no output is written here). kc: a row of ``frame_cache`` holding the first stage's derivative (the
-    caller has checked that it is this evaluation: ``_cache_holds``), or empty (evaluate it).
+    length; no output is written here). kc: a row of ``frame_cache`` holding the first stage's derivative and the
+    Earth-rotation cos/sin at t (the caller has checked that it is this evaluation: ``_cache_holds``), or empty
+    (evaluate them). ud: scratch for the thrust directions (>= 3 per actuator; ``deriv_cs``).
     """
     ea_i, ea_f = vt[5], vt[6]
     earth_p = et[7]
@@ -1152,9 +1175,14 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint, kc):
     iD = 13 + nE
     om = earth_p[4]
     hh = 0.5 * h
-    # Earth-rotation angle at the stage times t, t + h/2, t + h by angle addition (one cos/sin pair per step)
-    c0 = math.cos(om * t + earth_p[5])
-    s0 = math.sin(om * t + earth_p[5])
+    # Earth-rotation angle at the stage times t, t + h/2, t + h by angle addition (one cos/sin pair per step, the
+    # frame start's when the first stage is its evaluation: the same time, the same expression)
+    if kc.shape[0] > 0:
+        c0 = kc[2]
+        s0 = kc[3]
+    else:
+        c0 = math.cos(om * t + earth_p[5])
+        s0 = math.sin(om * t + earth_p[5])
     ch, sh = _cos_sin_small(om * hh)
     cf = ch * ch - sh * sh
     sf = 2.0 * sh * ch
@@ -1184,7 +1212,8 @@ def _rk4(t, h, xi, k1, k2, xt, di, uc, pmi, vt, et, nE, nG, work, yd, hint, kc):
                 k1[j] = kc[FC_DX + j]
             a = int(kc[1])
         else:
-            a = deriv_cs(ts, cth, sth, xt, k1, di, uc, pmi, vt, et, nE, nG, work, False, yd, hint)
+            # stage 2's deflections are stage 1's (both the exact ones at t + h/2): so are its thrust directions
+            a = deriv_cs(ts, cth, sth, xt, k1, di, uc, pmi, vt, et, nE, nG, work, False, yd, hint, ud, st == 2)
         if a == 4:
             table_out = True
         elif a == -1:
@@ -1339,8 +1368,9 @@ def _jettison(xi, di, e, mp_bp, mp_rows, mp_n, nE, nG, el_i, acc, pmi):
 # goes on to dx (Y_THEN_DX) and keeps it in a row per run, and that stage uses it when the time, the state rows
 # the derivative reads and its discrete state are bit for bit those of the evaluation (compared, not assumed:
 # the commands, the frame integrals and the status are the only things the frame changes that it does not read,
-# and the bracket hints never change a result). Row layout: t (NaN: empty), status, dx (nx), x (nx), disc.
-FC_DX = 2
+# and the bracket hints never change a result). Row layout: t (NaN: empty), status, cos and sin of the
+# Earth-rotation angle at t (the step's first cos/sin pair), dx (nx), x (nx), disc.
+FC_DX = 4
 
 
 @njit(**JIT)
@@ -1359,11 +1389,14 @@ def _same_bits(a, b):
 
 
 @njit(inline="always", **KJIT)
-def _cache_store(fr, t, status, xi, di):
-    """Row fr of ``frame_cache``: the derivative's time t, status and inputs xi, di (its dx already in place)."""
+def _cache_store(fr, t, status, cth, sth, xi, di):
+    """Row fr of ``frame_cache``: the derivative's time t, status, Earth-rotation cos/sin and inputs xi, di (its dx
+    already in place)."""
     nx = xi.shape[0]
     fr[0] = t
     fr[1] = status
+    fr[2] = cth
+    fr[3] = sth
     for j in range(nx):
         fr[FC_DX + nx + j] = xi[j]
     for j in range(di.shape[0]):
@@ -1395,8 +1428,9 @@ def _cache_holds(fr, t, xi, di, iS):
 def _scratch(x, ae_mach):
     """Scratch rows for advance_one: stage derivative, weighted sum, stage state, the derivative's work array,
     a dummy output, the saved sub-step start state, the outputs and derivative of a condition evaluation, the
-    table-bracket hints (-1: none; deriv_cs)."""
-    sc = np.empty((9, max(x.shape[1], 23 + ae_mach.shape[1], NY)))
+    table-bracket hints (-1: none; deriv_cs), the thrust directions of an RK4 stage (3 per actuator: 2 x nx is
+    enough, the state has two rows per actuator)."""
+    sc = np.empty((10, max(2 * x.shape[1], 23 + ae_mach.shape[1], NY)))
     sc[8, :] = -1.0
     return sc
 
@@ -1456,14 +1490,16 @@ def _outputs_run(i, k, dt, x, disc, ucmd, pm, y, vt, eb, nE, nG, dx, work, hint,
     """``_outputs_one`` with the vehicle tuple vt of ``deriv_cs`` and the batch's environment arrays eb = (atm_s,
     atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p): 16 arguments, so that numba can inline it
     (``_outputs_run_inl``; the compiled executive's driver ``outputs_of_sc`` calls it for every run in every
-    frame). Returns the derivative's status."""
+    frame). Returns the derivative's status and the cos and sin of the Earth-rotation angle at t = k dt."""
     atm_s, atm_tab, w_alt, w_ne, w_n, gust, gust_s, earth_p = eb
     t = k * dt
     th = earth_p[4] * t + earth_p[5]
     cth = math.cos(th)
     sth = math.sin(th)
     et = (atm_s, atm_tab, w_alt[i], w_ne[i], w_n[i:i + 1], gust[i], gust_s, earth_p)
-    return deriv_cs(t, cth, sth, x[i], dx, disc[i], ucmd[i], pm[i], vt, et, nE, nG, work, want, y[i], hint)
+    st = deriv_cs(t, cth, sth, x[i], dx, disc[i], ucmd[i], pm[i], vt, et, nE, nG, work, want, y[i], hint,
+                  work[0:0], False)
+    return st, cth, sth
 
 
 _outputs_run_inl = njit(inline="always", **KJIT)(_outputs_run)
@@ -1522,12 +1558,12 @@ def outputs_of_sc(idx, k, dt, x, disc, ucmd, pm, y, light, sc, fc,
     nx = x.shape[1]
     for jj in range(idx.shape[0]):
         i = idx[jj]
-        st = _outputs_run_inl(i, k, dt, x, disc, ucmd, pm, y, vt, eb, nE, nG, dx, work, hint, want)
+        st, cth, sth = _outputs_run_inl(i, k, dt, x, disc, ucmd, pm, y, vt, eb, nE, nG, dx, work, hint, want)
         if on:
             fr = fc[i]
             for j in range(nx):
                 fr[FC_DX + j] = dx[j]
-            _cache_store(fr, k * dt, st, x[i], disc[i])
+            _cache_store(fr, k * dt, st, cth, sth, x[i], disc[i])
 
 
 @njit(parallel=True, cache=True, nogil=True)
