@@ -31,8 +31,8 @@ sigma(h), so the local variance is exact even while V, L and sigma change along 
 drawn from the stationary distribution, so the series is stationary from t = 0.
 
 Axes: u along the nominal air-relative velocity, v horizontal to the right, w completing the triad (downwards for
-level flight); ``wind_axes_to_ned`` rotates them to north-east-down with the flight-path angle gamma and heading
-chi. Only the translational gust velocities are generated (no rotary p, q, r gusts).
+level flight); ``dryden_series`` rotates them to north-east-down (``_wind_to_ned``) with the flight-path angle gamma
+and heading chi of the nominal path. Only the translational gust velocities are generated (no rotary p, q, r gusts).
 
 Batching: every function takes noise arrays with a leading run dimension N and works element by element, so a
 run's series does not depend on which other runs share its batch (bit-for-bit).
@@ -261,22 +261,19 @@ def unit_second_order_series(noise: np.ndarray, beta: np.ndarray) -> np.ndarray:
     return y
 
 
-def wind_axes_to_ned(u, v, w, gamma_rad, chi_rad) -> np.ndarray:
-    """Rotate gust components in wind axes (u along the velocity, v right, w below) to NED; returns (..., 3)."""
-    cg, sg = np.cos(gamma_rad), np.sin(gamma_rad)
-    cc, sc = np.cos(chi_rad), np.sin(chi_rad)
-    north = cg * cc * u - sc * v + sg * cc * w
-    east = cg * sc * u + cc * v + sg * sc * w
-    down = -sg * u + cg * w
-    return np.stack([north, east, down], axis=-1)
+@numba.njit(inline="always")
+def _wind_to_ned(u, v, w, cg, sg, cc, sc):  # pragma: no cover - compiled
+    """A gust in wind axes (u along the velocity, v right, w below) in north-east-down, with cg, sg / cc, sc the
+    cos / sin of the flight-path angle gamma and of the heading chi: (north, east, down)."""
+    return cg * cc * u - sc * v + sg * cc * w, cg * sc * u + cc * v + sg * sc * w, -sg * u + cg * w
 
 
 @numba.njit(cache=True)
 def _scaled_to_ned(scale, su, sv, sw, row, yu, yv, yw, cg, sg, cc, sc, out):  # pragma: no cover - compiled
-    """``wind_axes_to_ned(scale su yu, scale sv yv, scale sw yw, gamma, chi)`` added to zero, into out (N, K, 3),
-    without the (N, K) temporaries: the same operations in the same order on each element (so the same numbers:
-    products left to right as numpy evaluates ``cg * cc * u``, ``0.0 +`` as the sum into a zeroed gust array).
-    su/sv/sw (M, K): run i's intensities are row row[i]; cg, sg, cc, sc (1, K) shared or (N, K) per run."""
+    """The scaled unit series (scale su yu, scale sv yv, scale sw yw) in NED (``_wind_to_ned``) added to zero, into
+    out (N, K, 3), element by element (no (N, K) temporaries; ``0.0 +`` as the sum into a zeroed gust array: no
+    negative zeros). su/sv/sw (M, K): run i's intensities are row row[i]; cg, sg, cc, sc (1, K) shared or (N, K)
+    per run."""
     N, K = yu.shape
     for i in range(N):
         ri = row[i]
@@ -286,10 +283,10 @@ def _scaled_to_ned(scale, su, sv, sw, row, yu, yv, yw, cg, sg, cc, sc, out):  # 
             u = si * su[ri, k] * yu[i, k]
             v = si * sv[ri, k] * yv[i, k]
             w = si * sw[ri, k] * yw[i, k]
-            cgk, sgk, cck, sck = cg[rp, k], sg[rp, k], cc[rp, k], sc[rp, k]
-            out[i, k, 0] = 0.0 + (cgk * cck * u - sck * v + sgk * cck * w)
-            out[i, k, 1] = 0.0 + (cgk * sck * u + cck * v + sgk * sck * w)
-            out[i, k, 2] = 0.0 + (-sgk * u + cgk * w)
+            north, east, down = _wind_to_ned(u, v, w, cg[rp, k], sg[rp, k], cc[rp, k], sc[rp, k])
+            out[i, k, 0] = 0.0 + north
+            out[i, k, 1] = 0.0 + east
+            out[i, k, 2] = 0.0 + down
 
 
 def noise_shape(n_samples: int) -> tuple[int, int]:
