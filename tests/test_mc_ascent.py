@@ -235,3 +235,24 @@ def test_library_study_success_is_the_run_outcome_unless_asked(flight, spec):
     assert ins.stats["probability_of_success"]["successes"] == sum(bool(r["metrics"].get("insertion_ok")) for r in ok)
     with pytest.raises(InputError, match="success"):
         ascent_monte_carlo(spec, n_runs=4, seed=SEED, flight=flight, success="orbit")
+
+
+def test_batch_gust_views_are_passed_without_a_copy_and_anything_else_is_stacked():
+    """runs.wiring.mc_ascent._batch_of_views: the rows of one C-contiguous batch array (as DispersionSpec.draw_batch
+    hands each run its gust series) give that array back; separate arrays, a subset, rows out of order or
+    transposed views give None (the caller then stacks copies: the same values)."""
+    from flightsim.dispersions import load_spec
+    from runs.commands.montecarlo import DEFAULT_SPEC
+    from runs.wiring.mc_ascent import _batch_of_views
+    draws = load_spec(DEFAULT_SPEC).draw_batch([3, 4, 5], 2026)
+    g = _batch_of_views([d["wind.gust.ned_m_s"] for d in draws])
+    assert g is not None and g.shape == (3, *draws[0]["wind.gust.ned_m_s"].shape)
+    assert all(np.array_equal(g[j], d["wind.gust.ned_m_s"]) for j, d in enumerate(draws))
+    g = np.arange(4 * 5 * 3, dtype=float).reshape(4, 5, 3).copy()
+    assert _batch_of_views([g[j] for j in range(4)]) is g
+    assert _batch_of_views([g[j].copy() for j in range(4)]) is None
+    assert _batch_of_views([g[j] for j in range(3)]) is None
+    assert _batch_of_views([g[j] for j in (1, 0, 2, 3)]) is None
+    sq = np.zeros((2, 3, 3))
+    assert _batch_of_views([sq[j].T for j in range(2)]) is None
+    assert _batch_of_views([]) is None

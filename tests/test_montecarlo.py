@@ -353,18 +353,22 @@ def test_binomial_confidence_bounds():
     assert clopper_pearson(0, 10, 0.95) == pytest.approx((0.0, 1 - 0.025 ** 0.1))
 
 
-def test_confidence_bounds_equal_scipy_stats_to_the_last_bit():
+def test_confidence_bounds_equal_scipy_stats():
     # the study's statistics use scipy.special (betaincinv, bdtr) instead of importing scipy.stats (~0.8 s after
-    # the last run): the same numbers as scipy.stats' beta.ppf and binom.cdf, compared exactly
+    # the last run): the same numbers as scipy.stats' beta.ppf and binom.cdf (equal to the last bit with scipy
+    # 1.17; held to 1e-12 relative here so that another scipy's implementation of either may differ in an ulp),
+    # and the order-statistic ranks (integers) exactly
     from scipy import stats as st
     for n in (1, 2, 7, 10, 229, 230, 299, 500, 999, 1000, 2000, 5000):
         for k in sorted({1, 2, n // 2, n - 1, n} & set(range(1, n + 1))):
             for conf in (0.90, 0.95, 0.99, 0.9973):
                 a = 1 - conf
                 lo, hi = clopper_pearson(k, n, conf)
-                assert lo == float(st.beta.ppf(a / 2, k, n - k + 1))
-                assert hi == (1.0 if k == n else float(st.beta.ppf(1 - a / 2, k + 1, n - k)))
-                assert lower_bound_success(k, n, conf) == float(st.beta.ppf(1 - conf, k, n - k + 1))
+                assert lo == pytest.approx(float(st.beta.ppf(a / 2, k, n - k + 1)), rel=1e-12, abs=0)
+                assert hi == pytest.approx(1.0 if k == n else float(st.beta.ppf(1 - a / 2, k + 1, n - k)),
+                                           rel=1e-12, abs=0)
+                assert lower_bound_success(k, n, conf) == pytest.approx(float(st.beta.ppf(1 - conf, k, n - k + 1)),
+                                                                        rel=1e-12, abs=0)
         for p, conf in ((0.99, 0.90), (0.99, 0.95), (0.95, 0.90), (0.01, 0.90)):
             r = np.arange(1, n + 1)
             ok = np.flatnonzero(st.binom.cdf(r - 1, n, p) >= conf)

@@ -24,7 +24,8 @@ def preload() -> None:
     """Import what the study's statistics need (scipy.special: 0.05 s once scipy.linalg is loaded), so that a
     study can do it while its workers fly instead of after the last run (``flightsim.study.Study``). The beta
     quantiles and the binomial CDF below are scipy.special's ``betaincinv`` and ``bdtr``: the same numbers as
-    scipy.stats' ``beta.ppf`` and ``binom.cdf`` (to the last bit: tests/test_montecarlo.py) without importing
+    scipy.stats' ``beta.ppf`` and ``binom.cdf`` (equal to the last bit with scipy 1.17; tests/test_montecarlo.py
+    holds them within 1e-12 and the ranks equal, across scipy versions) without importing
     scipy.stats (0.8 s, most of it building its distributions' docstrings). The per-run table is written without
     pandas (``engine.write_table_csv``)."""
     from scipy import special  # noqa: F401

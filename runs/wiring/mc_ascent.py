@@ -838,10 +838,13 @@ class _RunRecords:
         reduction over their columns: the same value (the largest of the channels' largest magnitudes)."""
         if any(nm in self._yi or nm not in self._xi for nm in names):
             return max(float(np.nanmax(np.abs(self(nm)))) for nm in names)
+        cols = [self._xi[nm] for nm in names]
+        return float(np.nanmax(np.abs(self._states()[:, cols])))
+
+    def _states(self):
         if self._x is None:
             self._x = self.res.x[self.j][self.mask]
-        cols = [self._xi[nm] for nm in names]
-        return float(np.nanmax(np.abs(self._x[:, cols])))
+        return self._x
 
     def __call__(self, name: str):
         # the precedence of SimResult.__getitem__: outputs, states, telemetry
@@ -850,9 +853,7 @@ class _RunRecords:
                 self._y = self.res.y[self.j][self.mask]
             return self._y[:, self._yi[name]]
         if name in self._xi:
-            if self._x is None:
-                self._x = self.res.x[self.j][self.mask]
-            return self._x[:, self._xi[name]]
+            return self._states()[:, self._xi[name]]
         return self.res[name][self.j][self.mask]
 
 
